@@ -170,9 +170,7 @@ pub fn cue_on_time_s(trains: &[CueTrain], end_t_s: f64) -> f64 {
             .map(|n| n.cancels_from_t_s)
             .unwrap_or(f64::INFINITY)
             .min(end_t_s);
-        let sounded = (0..tr.n_beats)
-            .filter(|&b| tr.beat_t_s(b) < stop)
-            .count() as u32;
+        let sounded = (0..tr.n_beats).filter(|&b| tr.beat_t_s(b) < stop).count() as u32;
         if sounded > 0 {
             let span = tr.beat_t_s(sounded - 1) + tr.interval_s - tr.first_beat_t_s;
             // Clip the span to the end of the period.
@@ -226,7 +224,11 @@ mod tests {
         let mut s = BeatScheduler::new(BeatConfig::default()).unwrap();
         let a = s.start_train(0.0, 1.0); // last beat 3.5
         let b = s.start_train(3.6, 1.0);
-        assert!((b.first_beat_t_s - 4.0).abs() < 1e-12, "{}", b.first_beat_t_s);
+        assert!(
+            (b.first_beat_t_s - 4.0).abs() < 1e-12,
+            "{}",
+            b.first_beat_t_s
+        );
         assert_eq!(a.train + 1, b.train);
         let c = s.start_train(100.0, 1.0);
         assert!((c.first_beat_t_s - 100.0).abs() < 1e-12);

@@ -37,6 +37,10 @@ pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<(), Config
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(ConfigError::invalid(field, value, "must be finite and >= 0"))
+        Err(ConfigError::invalid(
+            field,
+            value,
+            "must be finite and >= 0",
+        ))
     }
 }

@@ -24,7 +24,9 @@ impl std::str::FromStr for CadenceMode {
         match s {
             "instant" => Ok(CadenceMode::Instant),
             "window-mean" => Ok(CadenceMode::WindowMean),
-            _ => Err(format!("unknown cadence mode `{s}` (expected instant or window-mean)")),
+            _ => Err(format!(
+                "unknown cadence mode `{s}` (expected instant or window-mean)"
+            )),
         }
     }
 }
@@ -89,7 +91,10 @@ impl EstimatorConfig {
         positive("estimator.max_dt_s", self.max_dt_s)?;
         positive("estimator.saturation_deg_s", self.saturation_deg_s)?;
         positive("estimator.walking_rms_on_deg_s", self.walking_rms_on_deg_s)?;
-        positive("estimator.walking_rms_off_deg_s", self.walking_rms_off_deg_s)?;
+        positive(
+            "estimator.walking_rms_off_deg_s",
+            self.walking_rms_off_deg_s,
+        )?;
         if self.walking_rms_off_deg_s > self.walking_rms_on_deg_s {
             return Err(ConfigError::invalid(
                 "estimator.walking_rms_off_deg_s",

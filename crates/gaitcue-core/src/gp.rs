@@ -29,6 +29,10 @@ pub struct GpConfig {
     pub gradient_tolerance: f64,
     /// Start each fit from the previous window's optimum (otherwise from fitrgp's starting values).
     pub warm_start: bool,
+    /// Also fit from fitrgp's starting values, keeping the better optimum, while the model has at most this
+    /// many points, and whenever the warm optimum is degenerate (ℓ collapsed: all noise). Small data sets
+    /// have a spurious "everything is noise" optimum that a warm start would otherwise never leave.
+    pub cold_restart_max_points: usize,
 }
 
 impl Default for GpConfig {
@@ -40,6 +44,7 @@ impl Default for GpConfig {
             max_fit_iterations: 200,
             gradient_tolerance: 1e-5,
             warm_start: true,
+            cold_restart_max_points: 30,
         }
     }
 }
@@ -260,7 +265,9 @@ impl ResponseModel {
         let sf2 = h.sigma_f * h.sigma_f;
         let kstar = DVector::from_iterator(
             n,
-            self.xs.iter().map(|xi| sf2 * (-dist2(xi, &x) * inv2l2).exp()),
+            self.xs
+                .iter()
+                .map(|xi| sf2 * (-dist2(xi, &x) * inv2l2).exp()),
         );
         let mean = fit.beta + kstar.dot(&fit.alpha);
         let v = fit
@@ -458,25 +465,47 @@ impl ResponseModel {
         }
         let floor = self.sigma_n_floor();
         let d2 = self.distance_matrix();
-        let cold = (Self::to_theta(self.initial_hyper(), floor), Matrix3::identity());
-        let mut starts = Vec::with_capacity(2);
-        if self.cfg.warm_start {
-            if let Some(w) = self.warm {
-                starts.push(w);
+        let init = self.initial_hyper();
+        let cold = (Self::to_theta(init, floor), Matrix3::identity());
+        let mut best: Option<(Vector3<f64>, Matrix3<f64>, Fit, u32)> = None;
+        let mut total_iters = 0;
+        let warm = if self.cfg.warm_start { self.warm } else { None };
+        if let Some((theta0, h0)) = warm {
+            if let Some(r) = self.bfgs(&d2, theta0, h0, floor) {
+                total_iters += r.3;
+                best = Some(r);
             }
         }
-        starts.push(cold);
-        for (theta0, h0) in starts {
-            if let Some((theta, hinv, fit, iters)) = self.bfgs(&d2, theta0, h0, floor) {
+        let degenerate = |f: &Fit| f.hyper.length_scale < 1e-2 * init.length_scale;
+        let need_cold = match &best {
+            None => true,
+            Some(b) => self.ys.len() <= self.cfg.cold_restart_max_points || degenerate(&b.2),
+        };
+        if need_cold {
+            if let Some(r) = self.bfgs(&d2, cold.0, cold.1, floor) {
+                total_iters += r.3;
+                let better = match &best {
+                    None => true,
+                    Some(b) => r.2.log_likelihood > b.2.log_likelihood,
+                };
+                if better {
+                    best = Some(r);
+                }
+            }
+        }
+        match best {
+            Some((theta, hinv, fit, _)) => {
                 self.fit = Some(fit);
                 self.warm = Some((theta, hinv));
-                return iters;
+                total_iters
+            }
+            None => {
+                // Could not fit at all (non-finite data): keep no fit.
+                self.fit = None;
+                self.warm = None;
+                0
             }
         }
-        // Could not fit at all (non-finite data): keep no fit.
-        self.fit = None;
-        self.warm = None;
-        0
     }
 
     /// BFGS with backtracking (Armijo) line search on the negative log-likelihood.
@@ -488,7 +517,11 @@ impl ResponseModel {
         floor: f64,
     ) -> Option<(Vector3<f64>, Matrix3<f64>, Fit, u32)> {
         let clamp = |t: Vector3<f64>| {
-            Vector3::new(t[0].clamp(-14.0, 5.0), t[1].clamp(-10.0, 5.0), t[2].clamp(-40.0, 3.0))
+            Vector3::new(
+                t[0].clamp(-14.0, 5.0),
+                t[1].clamp(-10.0, 5.0),
+                t[2].clamp(-40.0, 3.0),
+            )
         };
         let mut theta = clamp(theta0);
         let (mut f, mut g, mut fit) = self.objective(d2, &theta, floor, true)?;
@@ -558,8 +591,16 @@ mod tests {
         let mut m = ResponseModel::new(GpConfig::default()).unwrap();
         for i in 0..n {
             let f = 0.9 + 0.01 * ((i * 7) % 11) as f64;
-            let c = if i % 3 == 0 { 0.0 } else { 1.0 + 0.02 * (i % 5) as f64 };
-            let y = if c > 0.0 { f + 0.5 * (c - f) } else { f - 0.3 * (f - 0.9) };
+            let c = if i % 3 == 0 {
+                0.0
+            } else {
+                1.0 + 0.02 * (i % 5) as f64
+            };
+            let y = if c > 0.0 {
+                f + 0.5 * (c - f)
+            } else {
+                f - 0.3 * (f - 0.9)
+            };
             m.xs.push([f, c]);
             m.ys.push(y + 0.002 * ((i * 13) % 7) as f64);
         }
@@ -578,19 +619,36 @@ mod tests {
         let eps = 1e-6;
         let ln = |h: Hyper| m.evaluate(h).unwrap().log_likelihood;
         let fd = [
-            (ln(Hyper { sigma_f: h.sigma_f * (eps as f64).exp(), ..h })
-                - ln(Hyper { sigma_f: h.sigma_f * (-eps as f64).exp(), ..h }))
-                / (2.0 * eps),
-            (ln(Hyper { length_scale: h.length_scale * eps.exp(), ..h })
-                - ln(Hyper { length_scale: h.length_scale * (-eps).exp(), ..h }))
-                / (2.0 * eps),
-            (ln(Hyper { sigma_n: h.sigma_n * eps.exp(), ..h })
-                - ln(Hyper { sigma_n: h.sigma_n * (-eps).exp(), ..h }))
-                / (2.0 * eps),
+            (ln(Hyper {
+                sigma_f: h.sigma_f * (eps as f64).exp(),
+                ..h
+            }) - ln(Hyper {
+                sigma_f: h.sigma_f * (-eps as f64).exp(),
+                ..h
+            })) / (2.0 * eps),
+            (ln(Hyper {
+                length_scale: h.length_scale * eps.exp(),
+                ..h
+            }) - ln(Hyper {
+                length_scale: h.length_scale * (-eps).exp(),
+                ..h
+            })) / (2.0 * eps),
+            (ln(Hyper {
+                sigma_n: h.sigma_n * eps.exp(),
+                ..h
+            }) - ln(Hyper {
+                sigma_n: h.sigma_n * (-eps).exp(),
+                ..h
+            })) / (2.0 * eps),
         ];
         for j in 0..3 {
             let tol = 1e-5 * (1.0 + fd[j].abs());
-            assert!((e.gradient_log[j] - fd[j]).abs() < tol, "{j}: {:?} vs {:?}", e.gradient_log, fd);
+            assert!(
+                (e.gradient_log[j] - fd[j]).abs() < tol,
+                "{j}: {:?} vs {:?}",
+                e.gradient_log,
+                fd
+            );
         }
     }
 

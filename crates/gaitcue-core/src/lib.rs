@@ -27,7 +27,8 @@ pub use beats::{BeatConfig, BeatScheduler, CueTrain};
 pub use controller::{Controller, ControllerConfig, CueDecision, NoCueReason, Step, WindowReport};
 pub use error::ConfigError;
 pub use estimator::{
-    CadenceMode, EstimatorConfig, GaitEstimator, SampleFault, StrideEvent, WindowEvent, WindowQuality,
+    CadenceMode, EstimatorConfig, GaitEstimator, SampleFault, StrideEvent, WindowEvent,
+    WindowQuality,
 };
 pub use gp::{GpConfig, ModelReport, ResponseModel};
 pub use oscillator::{AdaptiveOscillator, OscillatorParams};
