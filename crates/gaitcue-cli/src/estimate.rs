@@ -1,8 +1,111 @@
-//! `gaitcue estimate` (placeholder).
-use anyhow::Result;
+//! `gaitcue estimate`: the gait estimator over a recorded file.
+
+use crate::recording::{read_recording, AxisSpec, GyroUnits};
+use anyhow::{Context, Result};
 use clap::Args;
+use gaitcue_core::{CadenceMode, EstimatorConfig, GaitEstimator};
+use std::io::Write;
+use std::path::PathBuf;
+
 #[derive(Args)]
-pub struct EstimateArgs {}
-pub fn run(_: EstimateArgs) -> Result<()> {
+pub struct EstimateArgs {
+    /// Recording: CSV with a header naming `t_s` and the gyro columns (as in shared/data).
+    #[arg(long)]
+    pub input: PathBuf,
+    /// Sagittal axis: a column (`gyr_x`, `gyr_y`, `gyr_z`), negated with a leading `-`, or a
+    /// projection `proj:X,Y,Z` onto a unit vector in sensor axes.
+    #[arg(long, default_value = "gyr_x", allow_hyphen_values = true)]
+    pub axis: AxisSpec,
+    /// Units of the gyro columns.
+    #[arg(long, default_value = "deg/s")]
+    pub units: GyroUnits,
+    /// Window cadence: `instant` (the paper) or `window-mean`.
+    #[arg(long, default_value = "instant")]
+    pub cadence: CadenceMode,
+    /// Where to write the windows (`window,t_s,stride_hz`); stdout gets the JSON summary.
+    #[arg(long, default_value = "windows.csv")]
+    pub out: PathBuf,
+    /// Windows before this many seconds are left out of `mean_stride_hz` (estimator settling).
+    #[arg(long, default_value_t = 15.0)]
+    pub settle_s: f64,
+}
+
+pub fn run(args: EstimateArgs) -> Result<()> {
+    let rec = read_recording(&args.input, &args.axis, args.units)?;
+    let cfg = EstimatorConfig {
+        cadence: args.cadence,
+        ..Default::default()
+    };
+    let mut est = GaitEstimator::new(cfg)?;
+    let mut out = std::io::BufWriter::new(
+        std::fs::File::create(&args.out)
+            .with_context(|| format!("cannot create {}", args.out.display()))?,
+    );
+    writeln!(out, "window,t_s,stride_hz,instant_hz,mean_hz,quality")?;
+    let t0 = rec.samples.first().map(|s| s.t_s).unwrap_or(0.0);
+    let (mut n_strides, mut n_windows, mut faults) = (0u64, 0u64, 0u64);
+    // Mean stride frequency: ω̂/2π averaged over the time the good windows after `settle_s` span.
+    let (mut integral, mut span, mut sum, mut n_mean) = (0.0, 0.0, 0.0, 0u64);
+    for s in &rec.samples {
+        let step = est.push(s.t_s, s.gyro_deg_s);
+        if step.stride.is_some() {
+            n_strides += 1;
+        }
+        if step.fault.is_some() {
+            faults += 1;
+        }
+        if let Some(w) = step.window {
+            n_windows += 1;
+            writeln!(
+                out,
+                "{},{:.4},{:.6},{:.6},{:.6},{}",
+                w.index,
+                w.t_s,
+                w.stride_hz,
+                w.instant_hz,
+                w.mean_hz,
+                quality_name(w.quality)
+            )?;
+            if w.t_s - t0 >= args.settle_s && w.is_good() {
+                integral += w.mean_hz * w.duration_s;
+                span += w.duration_s;
+                sum += w.stride_hz;
+                n_mean += 1;
+            }
+        }
+    }
+    out.flush()?;
+    let mean_hz = if span > 0.0 {
+        integral / span
+    } else {
+        f64::NAN
+    };
+    let summary = serde_json::json!({
+        "input": args.input.display().to_string(),
+        "axis": args.axis.to_string(),
+        "units": args.units.to_string(),
+        "cadence": match args.cadence { CadenceMode::Instant => "instant", CadenceMode::WindowMean => "window-mean" },
+        "n_samples": rec.samples.len(),
+        "n_strides": n_strides,
+        "n_windows": n_windows,
+        "n_faults": faults,
+        "mean_stride_hz": mean_hz,
+        "mean_steps_per_min": gaitcue_core::steps_per_min(mean_hz),
+        "mean_window_cadence_hz": if n_mean > 0 { sum / n_mean as f64 } else { f64::NAN },
+        "windows_in_mean": n_mean,
+        "settle_s": args.settle_s,
+        "out": args.out.display().to_string(),
+        "version": gaitcue_core::VERSION,
+    });
+    println!("{}", serde_json::to_string_pretty(&summary)?);
     Ok(())
+}
+
+pub fn quality_name(q: gaitcue_core::WindowQuality) -> &'static str {
+    match q {
+        gaitcue_core::WindowQuality::Good => "good",
+        gaitcue_core::WindowQuality::Settling => "settling",
+        gaitcue_core::WindowQuality::Implausible => "implausible",
+        gaitcue_core::WindowQuality::SuspectLock => "suspect_lock",
+    }
 }

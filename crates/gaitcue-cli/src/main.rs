@@ -2,12 +2,17 @@
 
 mod estimate;
 mod live;
+mod recording;
 mod simulate;
 
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "gaitcue", version, about = "Human-in-the-loop auditory cueing of gait")]
+#[command(
+    name = "gaitcue",
+    version,
+    about = "Human-in-the-loop auditory cueing of gait"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -49,7 +49,9 @@ pub struct EstimatorConfig {
     pub walking_rms_off_deg_s: f64,
     /// Time constant of the walking guard's RMS (s).
     pub guard_tau_s: f64,
-    /// Strides after a (re)start before windows count as settled.
+    /// Windows that open within this many strides of a (re)start are flagged [`WindowQuality::Settling`]:
+    /// the oscillator needs a few strides to lock (about 4 after a 20 % pace step, up to ~9 after
+    /// standing still, when its phase has to re-synchronise).
     pub settle_strides: u32,
     /// Plausible stride frequencies (Hz); outside them a window is flagged and not acted on.
     pub min_stride_hz: f64,
@@ -70,7 +72,7 @@ impl Default for EstimatorConfig {
             walking_rms_on_deg_s: 20.0,
             walking_rms_off_deg_s: 12.0,
             guard_tau_s: 1.0,
-            settle_strides: 4,
+            settle_strides: 8,
             min_stride_hz: 0.25,
             max_stride_hz: 2.5,
             half_lock_ratio: 1.5,
@@ -203,6 +205,8 @@ pub struct GaitEstimator {
     strides_since_start: u32,
     strides_in_window: u32,
     window_start_t_s: Option<f64>,
+    /// `strides_since_start` when the window in progress opened.
+    window_open_stride: u32,
     window_integral: f64,
     window_time: f64,
     windows: u64,
@@ -222,6 +226,7 @@ impl GaitEstimator {
             strides_since_start: 0,
             strides_in_window: 0,
             window_start_t_s: None,
+            window_open_stride: 0,
             window_integral: 0.0,
             window_time: 0.0,
             windows: 0,
@@ -347,6 +352,7 @@ impl GaitEstimator {
                 None => {
                     // The first stride boundary after a (re)start opens a window.
                     self.window_start_t_s = Some(t_s);
+                    self.window_open_stride = self.strides_since_start;
                     self.window_integral = 0.0;
                     self.window_time = 0.0;
                     self.strides_in_window = 0;
@@ -363,7 +369,7 @@ impl GaitEstimator {
                             CadenceMode::Instant => f,
                             CadenceMode::WindowMean => mean,
                         };
-                        let quality = if self.strides_since_start <= self.cfg.settle_strides {
+                        let quality = if self.window_open_stride <= self.cfg.settle_strides {
                             WindowQuality::Settling
                         } else if cadence < self.cfg.min_stride_hz
                             || cadence > self.cfg.max_stride_hz
@@ -389,6 +395,7 @@ impl GaitEstimator {
                         self.windows += 1;
                         self.contiguous = true;
                         self.window_start_t_s = Some(t_s);
+                        self.window_open_stride = self.strides_since_start;
                         self.window_integral = 0.0;
                         self.window_time = 0.0;
                         self.strides_in_window = 0;

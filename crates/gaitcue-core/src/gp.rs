@@ -382,11 +382,11 @@ impl ResponseModel {
         let (_, s1) = mean_std(self.xs.iter().map(|x| x[1]));
         let (_, sy) = mean_std(self.ys.iter().copied());
         let mut ell = 0.5 * (s0 + s1);
-        if !(ell > 1e-6) {
+        if ell.is_nan() || ell <= 1e-6 {
             ell = 1.0;
         }
         let mut s = sy / std::f64::consts::SQRT_2;
-        if !(s > 1e-6) {
+        if s.is_nan() || s <= 1e-6 {
             s = 1e-3;
         }
         Hyper {
@@ -490,6 +490,21 @@ impl ResponseModel {
                 };
                 if better {
                     best = Some(r);
+                }
+            }
+        }
+        // The optimiser works in u = ln(σ_n − floor), whose gradient vanishes as σ_n reaches the floor, so
+        // an optimum on the floor is approached but not reached: try the floor itself.
+        if let Some(b) = best.as_mut() {
+            if b.2.hyper.sigma_n < 1.5 * floor {
+                let on_floor = Hyper {
+                    sigma_n: floor,
+                    ..b.2.hyper
+                };
+                if let Some((_, fit)) = self.evaluate_with(&d2, on_floor, false) {
+                    if fit.log_likelihood > b.2.log_likelihood {
+                        b.2 = fit;
+                    }
                 }
             }
         }
