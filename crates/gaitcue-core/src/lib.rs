@@ -19,6 +19,7 @@ pub mod error;
 pub mod estimator;
 pub mod gp;
 pub mod optimise;
+pub mod protocol;
 pub mod oscillator;
 pub mod session;
 pub mod strategy;
