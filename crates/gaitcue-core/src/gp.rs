@@ -8,7 +8,7 @@
 //! σ_n is kept above a floor (fitrgp's `SigmaLowerBound`), which also keeps duplicate inputs well-posed.
 
 use crate::error::{positive, ConfigError};
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
@@ -42,7 +42,7 @@ impl Default for GpConfig {
             sigma_n_floor_fraction: 1e-2,
             sigma_n_floor_hz: 1e-4,
             max_fit_iterations: 200,
-            gradient_tolerance: 1e-5,
+            gradient_tolerance: 1e-3,
             warm_start: true,
             cold_restart_max_points: 30,
         }
@@ -121,9 +121,9 @@ struct Fit {
     beta: f64,
     log_likelihood: f64,
     /// K⁻¹ (y − β).
-    alpha: DVector<f64>,
-    /// Cholesky factor of K.
-    chol_l: DMatrix<f64>,
+    alpha: Vec<f64>,
+    /// Cholesky factor L of K (row-major, lower triangle used).
+    chol_l: Vec<f64>,
 }
 
 /// The GP response model. Grows by one point per window up to `max_points`.
@@ -158,28 +158,173 @@ fn mean_std(v: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-/// Cholesky of `k`, adding diagonal jitter (growing ×10 from 1e-12 of the mean diagonal) if it fails.
-fn robust_cholesky(mut k: DMatrix<f64>) -> Option<nalgebra::Cholesky<f64, nalgebra::Dyn>> {
-    let n = k.nrows();
-    let mean_diag = (0..n).map(|i| k[(i, i)]).sum::<f64>() / n.max(1) as f64;
+/// Dense kernels on row-major n×n buffers. The model is small (n ≤ a few hundred) and refitted every
+/// window, so these are written for it: contiguous inner loops that vectorise, lower triangles only,
+/// about n³/2 multiply-adds for a likelihood gradient instead of the ~n³ of a general inverse.
+mod dense {
+    /// Run a kernel compiled for AVX2 where the processor has it (wider vectors, same arithmetic: Rust
+    /// never fuses or reorders float operations, so results are bit-identical either way).
+    macro_rules! dispatch {
+        ($generic:ident, $avx:ident, ($($arg:ident: $ty:ty),*) -> $ret:ty) => {
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            unsafe fn $avx($($arg: $ty),*) -> $ret {
+                $generic($($arg),*)
+            }
+            pub fn dispatched($($arg: $ty),*) -> $ret {
+                #[cfg(target_arch = "x86_64")]
+                {
+                    if std::is_x86_feature_detected!("avx2") {
+                        // SAFETY: the processor supports AVX2, checked just above.
+                        return unsafe { $avx($($arg),*) };
+                    }
+                }
+                $generic($($arg),*)
+            }
+        };
+    }
+
+    pub mod chol {
+        use super::cholesky_generic;
+        dispatch!(cholesky_generic, cholesky_avx2, (a: &mut [f64], n: usize) -> bool);
+    }
+    pub mod inv {
+        use super::inverse_generic;
+        dispatch!(inverse_generic, inverse_avx2, (l: &[f64], n: usize, w: &mut [f64], out: &mut [f64]) -> ());
+    }
+    pub use chol::dispatched as cholesky;
+    pub use inv::dispatched as inverse_from_cholesky;
+
+    /// In-place Cholesky of the lower triangle of `a` (row-major n×n): a = L Lᵀ. `false` if not SPD.
+    #[inline(always)]
+    fn cholesky_generic(a: &mut [f64], n: usize) -> bool {
+        for i in 0..n {
+            let (done, rest) = a.split_at_mut(i * n);
+            let ri = &mut rest[..n];
+            for j in 0..i {
+                let rj = &done[j * n..j * n + j + 1];
+                let s = dot(&ri[..j], &rj[..j]);
+                ri[j] = (ri[j] - s) / rj[j];
+            }
+            let d = ri[i] - dot(&ri[..i], &ri[..i]);
+            if d.is_nan() || d <= 0.0 || !d.is_finite() {
+                return false;
+            }
+            ri[i] = d.sqrt();
+        }
+        true
+    }
+
+    /// Dot product with four accumulators, so it vectorises.
+    #[inline(always)]
+    pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+        let n = a.len().min(b.len());
+        let (a, b) = (&a[..n], &b[..n]);
+        let mut acc = [0.0f64; 4];
+        let chunks = n / 4;
+        for c in 0..chunks {
+            let k = 4 * c;
+            acc[0] += a[k] * b[k];
+            acc[1] += a[k + 1] * b[k + 1];
+            acc[2] += a[k + 2] * b[k + 2];
+            acc[3] += a[k + 3] * b[k + 3];
+        }
+        let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+        for k in 4 * chunks..n {
+            s += a[k] * b[k];
+        }
+        s
+    }
+
+    /// Solve L z = b in place (forward substitution).
+    pub fn forward(l: &[f64], n: usize, b: &mut [f64]) {
+        for i in 0..n {
+            let s = dot(&l[i * n..i * n + i], &b[..i]);
+            b[i] = (b[i] - s) / l[i * n + i];
+        }
+    }
+
+    /// Solve Lᵀ x = z in place (back substitution).
+    pub fn backward(l: &[f64], n: usize, z: &mut [f64]) {
+        for i in (0..n).rev() {
+            z[i] /= l[i * n + i];
+            let zi = z[i];
+            let row = &l[i * n..i * n + i];
+            for (zk, lik) in z[..i].iter_mut().zip(row) {
+                *zk -= lik * zi;
+            }
+        }
+    }
+
+    /// K⁻¹ b from the Cholesky factor.
+    pub fn solve(l: &[f64], n: usize, b: &mut [f64]) {
+        forward(l, n, b);
+        backward(l, n, b);
+    }
+
+    /// Lower triangle of K⁻¹ = L⁻ᵀ L⁻¹ into `out` (row-major n×n); `w` is scratch for L⁻¹.
+    #[inline(always)]
+    fn inverse_generic(l: &[f64], n: usize, w: &mut [f64], out: &mut [f64]) {
+        w.iter_mut().for_each(|x| *x = 0.0);
+        // Rows of W = L⁻¹: W_i = (e_i − Σ_{k<i} L_ik W_k) / L_ii.
+        for i in 0..n {
+            let lii = l[i * n + i];
+            let (done, rest) = w.split_at_mut(i * n);
+            let wi = &mut rest[..n];
+            wi[i] = 1.0;
+            for k in 0..i {
+                let lik = l[i * n + k];
+                if lik != 0.0 {
+                    let wk = &done[k * n..k * n + k + 1];
+                    for (a, b) in wi[..=k].iter_mut().zip(wk) {
+                        *a -= lik * b;
+                    }
+                }
+            }
+            for a in wi[..=i].iter_mut() {
+                *a /= lii;
+            }
+        }
+        // K⁻¹_ij = Σ_{k ≥ max(i,j)} W_ki W_kj: rank-one updates row by row of W.
+        out.iter_mut().for_each(|x| *x = 0.0);
+        for k in 0..n {
+            let wk = &w[k * n..k * n + k + 1];
+            for i in 0..=k {
+                let wki = wk[i];
+                if wki != 0.0 {
+                    let oi = &mut out[i * n..i * n + i + 1];
+                    for (o, wkj) in oi.iter_mut().zip(&wk[..=i]) {
+                        *o += wki * wkj;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Cholesky of `k` (row-major n×n, overwritten with L), adding diagonal jitter (from 1e-12 of the mean
+/// diagonal, growing ×10) if it fails. `false` if even that fails.
+fn robust_cholesky(k: &mut Vec<f64>, n: usize) -> bool {
+    let original = k.clone();
+    let mean_diag = (0..n).map(|i| original[i * n + i]).sum::<f64>() / n.max(1) as f64;
     let mut jitter = 0.0;
     for attempt in 0..8 {
         if attempt > 0 {
-            let add = if jitter == 0.0 {
+            jitter = if jitter == 0.0 {
                 1e-12 * mean_diag.max(1e-300)
             } else {
-                jitter * 9.0
+                jitter * 10.0
             };
+            k.copy_from_slice(&original);
             for i in 0..n {
-                k[(i, i)] += add;
+                k[i * n + i] += jitter;
             }
-            jitter += add;
         }
-        if let Some(c) = nalgebra::Cholesky::new(k.clone()) {
-            return Some(c);
+        if dense::cholesky(k, n) {
+            return true;
         }
     }
-    None
+    false
 }
 
 impl ResponseModel {
@@ -263,18 +408,15 @@ impl ResponseModel {
         let n = self.xs.len();
         let inv2l2 = 0.5 / (h.length_scale * h.length_scale);
         let sf2 = h.sigma_f * h.sigma_f;
-        let kstar = DVector::from_iterator(
-            n,
-            self.xs
-                .iter()
-                .map(|xi| sf2 * (-dist2(xi, &x) * inv2l2).exp()),
-        );
-        let mean = fit.beta + kstar.dot(&fit.alpha);
-        let v = fit
-            .chol_l
-            .solve_lower_triangular(&kstar)
-            .unwrap_or_else(|| DVector::zeros(n));
-        let var = (sf2 - v.norm_squared()).max(0.0) + h.sigma_n * h.sigma_n;
+        let mut v: Vec<f64> = self
+            .xs
+            .iter()
+            .map(|xi| sf2 * (-dist2(xi, &x) * inv2l2).exp())
+            .collect();
+        let mean = fit.beta + v.iter().zip(&fit.alpha).map(|(k, a)| k * a).sum::<f64>();
+        dense::forward(&fit.chol_l, n, &mut v);
+        let v2: f64 = v.iter().map(|x| x * x).sum();
+        let var = (sf2 - v2).max(0.0) + h.sigma_n * h.sigma_n;
         Some((mean, var.sqrt()))
     }
 
@@ -305,15 +447,22 @@ impl ResponseModel {
         Some(eval)
     }
 
-    fn distance_matrix(&self) -> DMatrix<f64> {
+    /// Squared distances between inputs, row-major n×n.
+    fn distance_matrix(&self) -> Vec<f64> {
         let n = self.xs.len();
-        DMatrix::from_fn(n, n, |i, j| dist2(&self.xs[i], &self.xs[j]))
+        let mut d = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                d[i * n + j] = dist2(&self.xs[i], &self.xs[j]);
+            }
+        }
+        d
     }
 
     /// Core evaluation: returns the evaluation and the fit state.
     fn evaluate_with(
         &self,
-        d2: &DMatrix<f64>,
+        d2: &[f64],
         h: Hyper,
         want_gradient: bool,
     ) -> Option<(Evaluation, Fit)> {
@@ -321,41 +470,57 @@ impl ResponseModel {
         let sf2 = h.sigma_f * h.sigma_f;
         let sn2 = h.sigma_n * h.sigma_n;
         let inv2l2 = 0.5 / (h.length_scale * h.length_scale);
-        let mut k = d2.map(|d| sf2 * (-d * inv2l2).exp());
+        // Correlation R (lower triangle) and K = σ_f² R + σ_n² I.
+        let mut r = vec![0.0; n * n];
+        let mut l = vec![0.0; n * n];
         for i in 0..n {
-            k[(i, i)] += sn2;
+            for j in 0..=i {
+                let rij = (-d2[i * n + j] * inv2l2).exp();
+                r[i * n + j] = rij;
+                l[i * n + j] = sf2 * rij;
+            }
+            l[i * n + i] += sn2;
         }
-        let chol = robust_cholesky(k)?;
-        let y = DVector::from_column_slice(&self.ys);
-        let ones = DVector::from_element(n, 1.0);
-        let v1 = chol.solve(&ones);
-        let vy = chol.solve(&y);
-        let beta = vy.sum() / v1.sum();
-        let alpha = &vy - &v1 * beta;
-        let r = y.add_scalar(-beta);
-        let quad = r.dot(&alpha);
-        let l = chol.l();
-        let logdet: f64 = 2.0 * (0..n).map(|i| l[(i, i)].ln()).sum::<f64>();
+        if !robust_cholesky(&mut l, n) {
+            return None;
+        }
+        let mut v1 = vec![1.0; n];
+        dense::solve(&l, n, &mut v1);
+        let mut vy = self.ys.clone();
+        dense::solve(&l, n, &mut vy);
+        let beta = vy.iter().sum::<f64>() / v1.iter().sum::<f64>();
+        let alpha: Vec<f64> = vy.iter().zip(&v1).map(|(a, b)| a - beta * b).collect();
+        let quad: f64 = self
+            .ys
+            .iter()
+            .zip(&alpha)
+            .map(|(y, a)| (y - beta) * a)
+            .sum();
+        let logdet: f64 = 2.0 * (0..n).map(|i| l[i * n + i].ln()).sum::<f64>();
         let ll = -0.5 * quad - 0.5 * logdet - 0.5 * n as f64 * LN_2PI;
         if !ll.is_finite() {
             return None;
         }
         let mut grad = [0.0; 3];
         if want_gradient {
-            let kinv = chol.inverse();
-            // g_j = ½ Σ_ij (α_i α_j − K⁻¹_ij) ∂K_ij/∂θ_j.
+            let mut w = vec![0.0; n * n];
+            let mut kinv = vec![0.0; n * n];
+            dense::inverse_from_cholesky(&l, n, &mut w, &mut kinv);
+            // g_θ = ½ Σ_ij (α_i α_j − K⁻¹_ij) ∂K_ij/∂θ over the symmetric matrix (off-diagonal twice).
             let (mut ga, mut gb, mut gn) = (0.0, 0.0, 0.0);
             let inv_l2 = 2.0 * inv2l2;
-            for j in 0..n {
-                let aj = alpha[j];
-                for i in 0..n {
-                    let q = alpha[i] * aj - kinv[(i, j)];
-                    let d = d2[(i, j)];
-                    let kf = sf2 * (-d * inv2l2).exp();
-                    ga += q * 2.0 * kf;
-                    gb += q * kf * d * inv_l2;
+            for i in 0..n {
+                let ai = alpha[i];
+                let row = i * n;
+                for j in 0..i {
+                    let q = ai * alpha[j] - kinv[row + j];
+                    let kf = sf2 * r[row + j];
+                    ga += 2.0 * q * 2.0 * kf;
+                    gb += 2.0 * q * kf * d2[row + j] * inv_l2;
                 }
-                gn += (aj * aj - kinv[(j, j)]) * 2.0 * sn2;
+                let q = ai * ai - kinv[row + i];
+                ga += q * 2.0 * sf2 * r[row + i];
+                gn += q * 2.0 * sn2;
             }
             grad = [0.5 * ga, 0.5 * gb, 0.5 * gn];
         }
@@ -441,7 +606,7 @@ impl ResponseModel {
     /// Negative log-likelihood and its gradient in θ.
     fn objective(
         &self,
-        d2: &DMatrix<f64>,
+        d2: &[f64],
         theta: &Vector3<f64>,
         floor: f64,
         want_gradient: bool,
@@ -526,7 +691,7 @@ impl ResponseModel {
     /// BFGS with backtracking (Armijo) line search on the negative log-likelihood.
     fn bfgs(
         &self,
-        d2: &DMatrix<f64>,
+        d2: &[f64],
         theta0: Vector3<f64>,
         hinv0: Matrix3<f64>,
         floor: f64,
@@ -560,22 +725,35 @@ impl ResponseModel {
                 p *= 3.0 / pmax;
             }
             let slope = p.dot(&g);
+            // The full step is nearly always accepted near a warm start: evaluate it with its gradient
+            // at once; backtrack with cheap likelihood-only evaluations only if it is not.
             let mut step = 1.0;
             let mut accepted = None;
-            for _ in 0..30 {
-                let cand = clamp(theta + p * step);
-                if let Some((fc, _, _)) = self.objective(d2, &cand, floor, false) {
-                    if fc <= f + 1e-4 * step * slope {
-                        accepted = Some(cand);
-                        break;
+            let full = clamp(theta + p);
+            if let Some((fc, gc, fitc)) = self.objective(d2, &full, floor, true) {
+                if fc <= f + 1e-4 * slope {
+                    accepted = Some((full, Some((fc, gc, fitc))));
+                }
+            }
+            if accepted.is_none() {
+                for _ in 0..30 {
+                    step *= 0.5;
+                    let cand = clamp(theta + p * step);
+                    if let Some((fc, _, _)) = self.objective(d2, &cand, floor, false) {
+                        if fc <= f + 1e-4 * step * slope {
+                            accepted = Some((cand, None));
+                            break;
+                        }
                     }
                 }
-                step *= 0.5;
             }
-            let Some(cand) = accepted else {
+            let Some((cand, evaluated)) = accepted else {
                 break;
             };
-            let (fc, gc, fitc) = self.objective(d2, &cand, floor, true)?;
+            let (fc, gc, fitc) = match evaluated {
+                Some(e) => e,
+                None => self.objective(d2, &cand, floor, true)?,
+            };
             let s = cand - theta;
             let yv = gc - g;
             let sy = s.dot(&yv);

@@ -19,8 +19,8 @@ pub mod error;
 pub mod estimator;
 pub mod gp;
 pub mod optimise;
-pub mod protocol;
 pub mod oscillator;
+pub mod protocol;
 pub mod session;
 pub mod strategy;
 
