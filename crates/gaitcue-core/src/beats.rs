@@ -83,6 +83,8 @@ impl CueTrain {
 pub struct BeatScheduler {
     config: BeatConfig,
     current: Option<CueTrain>,
+    /// Time of the last beat known to have sounded, from any earlier train.
+    last_sounded_t_s: Option<f64>,
     next_train: u32,
 }
 
@@ -92,6 +94,7 @@ impl BeatScheduler {
         Ok(BeatScheduler {
             config,
             current: None,
+            last_sounded_t_s: None,
             next_train: 0,
         })
     }
@@ -137,14 +140,17 @@ impl BeatScheduler {
     pub fn start_train(&mut self, now_s: f64, cue_hz: f64) -> CueTrain {
         let ready = now_s + self.config.output_latency_s;
         let interval = self.interval_s(cue_hz);
-        let mut first = ready;
         if let Some(prev) = self.current {
             let sounded = self.beats_sounded_before(ready);
             if sounded > 0 {
-                let last = prev.beat_t_s(sounded - 1);
-                first = first.max(last + interval);
+                self.last_sounded_t_s = Some(prev.beat_t_s(sounded - 1));
             }
         }
+        // A train replaced before its first beat sounded leaves the last beat of the one before it.
+        let first = match self.last_sounded_t_s {
+            Some(last) => ready.max(last + interval),
+            None => ready,
+        };
         let train = CueTrain {
             train: self.next_train,
             cue_hz,
@@ -217,6 +223,22 @@ mod tests {
         let on = cue_on_time_s(&[a, b], 100.0);
         // a: 0 → 1.0 + 0.5 = 1.5; b: 1.4 → 1.4 + 7·0.4 + 0.4 = 4.6.
         assert!((on - (1.5 + 3.2)).abs() < 1e-9, "{on}");
+    }
+
+    #[test]
+    fn a_train_replaced_before_it_sounded_keeps_spacing_from_the_one_before() {
+        let cfg = BeatConfig {
+            output_latency_s: 0.1,
+            ..Default::default()
+        };
+        let mut s = BeatScheduler::new(cfg).unwrap();
+        let a = s.start_train(0.0, 1.0); // 0.1, 0.6, 1.1, …
+        let _b = s.start_train(1.2, 2.0); // a sounded to 1.1; b would start at 1.35
+        let c = s.start_train(1.21, 0.5); // b never sounded; c keeps 1 s from a's 1.1
+        assert!(
+            (c.first_beat_t_s - (a.beat_t_s(2) + c.interval_s)).abs() < 1e-12,
+            "{c:?}"
+        );
     }
 
     #[test]
