@@ -248,6 +248,7 @@ impl Metronome {
                     source: e,
                 })?;
                 let mut m = Self::virtual_stream(cfg, *rate_hz, &format!("wav:{}", path.display()));
+                #[allow(irrefutable_let_patterns)]
                 if let Backend::Virtual { wav, .. } = &mut m.backend {
                     *wav = Some(WavOut {
                         path: path.clone(),

@@ -85,9 +85,10 @@ impl Axis {
 impl std::str::FromStr for Axis {
     type Err = IoError;
     /// `gyr_x`, `gyr_y`, `gyr_z` (also `x`, `y`, `z`), optionally signed (`-gyr_x`), or a projection
-    /// vector `a,b,c` (normalised).
+    /// vector `a,b,c` or `proj:a,b,c` (normalised).
     fn from_str(s: &str) -> Result<Self> {
         let t = s.trim();
+        let t = t.strip_prefix("proj:").unwrap_or(t);
         let (sign, name) = match t.strip_prefix('-') {
             Some(rest) => (-1.0, rest),
             None => (1.0, t.strip_prefix('+').unwrap_or(t)),
@@ -493,6 +494,10 @@ mod tests {
     fn axes_and_units() {
         let a: Axis = "-gyr_y".parse().unwrap();
         assert_eq!(a.project([1.0, 2.0, f64::NAN]), -2.0);
+        assert_eq!(
+            "proj:3,0,4".parse::<Axis>().unwrap(),
+            "3,0,4".parse().unwrap()
+        );
         let a: Axis = "3,0,4".parse().unwrap();
         assert!((a.project([5.0, 9.0, 10.0]) - 11.0).abs() < 1e-12);
         assert!("0,0,0".parse::<Axis>().is_err());
