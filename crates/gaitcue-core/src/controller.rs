@@ -298,3 +298,120 @@ impl Controller {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::TAU;
+
+    /// Feed `seconds` of a thigh-like signal at `f_hz` (or stillness when `f_hz` is 0); collect windows.
+    fn walk(
+        c: &mut Controller,
+        t: &mut f64,
+        th: &mut f64,
+        seconds: f64,
+        f_hz: f64,
+    ) -> Vec<WindowReport> {
+        let fs = 200.0;
+        let mut out = vec![];
+        for _ in 0..(seconds * fs) as usize {
+            let y = if f_hz > 0.0 {
+                150.0 * th.sin() + 45.0 * (2.0 * *th + 1.0).sin()
+            } else {
+                1.5 * (*t * 7.0).sin()
+            };
+            if let Some(w) = c.push_sample(*t, y).window {
+                out.push(w);
+            }
+            *th += TAU * f_hz / fs;
+            *t += 1.0 / fs;
+        }
+        out
+    }
+
+    #[test]
+    fn cues_only_outside_the_band_and_records_zero_otherwise() {
+        // Target 1 % above a person who walks at 1.0 Hz: in band at 1.005 (within ±0.0101).
+        let cfg = ControllerConfig::paper(StrategyKind::Fixed, 1.005, 1.0);
+        let mut c = Controller::new(cfg).unwrap();
+        let (mut t, mut th) = (0.0, 0.0);
+        let ws = walk(&mut c, &mut t, &mut th, 60.0, 1.0);
+        let good: Vec<_> = ws.iter().filter(|w| w.window.is_good()).collect();
+        assert!(good.len() > 8);
+        for w in &good {
+            assert!(w.in_band, "{:?}", w.window);
+            assert_eq!(
+                w.decision,
+                CueDecision::NoCue {
+                    reason: NoCueReason::InBand
+                }
+            );
+            assert_eq!(w.decision.cue_hz(), 0.0);
+        }
+        // A target 5 % above: out of band, fixed cues the target.
+        let cfg = ControllerConfig::paper(StrategyKind::Fixed, 1.05, 1.0);
+        let mut c = Controller::new(cfg).unwrap();
+        let (mut t, mut th) = (0.0, 0.0);
+        let ws = walk(&mut c, &mut t, &mut th, 60.0, 1.0);
+        let cued: Vec<_> = ws.iter().filter(|w| w.decision.is_cue()).collect();
+        assert!(cued.len() > 8);
+        assert!(cued
+            .iter()
+            .all(|w| (w.decision.cue_hz() - 1.05).abs() < 1e-12));
+    }
+
+    #[test]
+    fn settling_windows_and_cueing_off_give_no_cue() {
+        let cfg = ControllerConfig::paper(StrategyKind::Fixed, 1.2, 1.0);
+        let mut c = Controller::new(cfg).unwrap();
+        let (mut t, mut th) = (0.0, 0.0);
+        let ws = walk(&mut c, &mut t, &mut th, 30.0, 1.0);
+        assert!(matches!(
+            ws[0].decision,
+            CueDecision::NoCue {
+                reason: NoCueReason::Untrusted(WindowQuality::Settling)
+            }
+        ));
+        c.set_cueing(false);
+        let ws = walk(&mut c, &mut t, &mut th, 30.0, 1.0);
+        assert!(!ws.is_empty());
+        for w in ws {
+            assert_eq!(
+                w.decision,
+                CueDecision::NoCue {
+                    reason: NoCueReason::CueingOff
+                }
+            );
+        }
+    }
+
+    #[test]
+    fn standing_still_gives_no_windows_cues_or_model_updates() {
+        let cfg = ControllerConfig::paper(StrategyKind::adaptive(3), 1.2, 1.0);
+        let mut c = Controller::new(cfg).unwrap();
+        let (mut t, mut th) = (0.0, 0.0);
+        walk(&mut c, &mut t, &mut th, 60.0, 1.0);
+        let n_model = c.strategy().model().unwrap().len();
+        assert!(n_model > 5);
+        let still = walk(&mut c, &mut t, &mut th, 60.0, 0.0);
+        assert!(still.is_empty(), "{} windows while standing", still.len());
+        assert_eq!(c.strategy().model().unwrap().len(), n_model);
+        // Walking again: windows come back, first ones settling, then the model grows again.
+        let again = walk(&mut c, &mut t, &mut th, 60.0, 1.0);
+        assert!(again.len() > 8);
+        assert_eq!(again[0].window.quality, WindowQuality::Settling);
+        assert!(c.strategy().model().unwrap().len() > n_model);
+    }
+
+    #[test]
+    fn invalid_configuration_is_rejected_when_built() {
+        let mut cfg = ControllerConfig::paper(StrategyKind::Fixed, 1.2, 1.0);
+        cfg.safety_fraction = 1.5;
+        assert!(Controller::new(cfg).is_err());
+        let cfg = ControllerConfig::paper(StrategyKind::Fixed, f64::NAN, 1.0);
+        let e = Controller::new(cfg).unwrap_err();
+        assert!(e.to_string().contains("target_hz"), "{e}");
+        let cfg = ControllerConfig::paper(StrategyKind::Proportional { p_gain: -1.0 }, 1.2, 1.0);
+        assert!(Controller::new(cfg).is_err());
+    }
+}

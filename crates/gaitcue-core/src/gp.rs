@@ -304,8 +304,8 @@ mod dense {
 
 /// Cholesky of `k` (row-major n×n, overwritten with L), adding diagonal jitter (from 1e-12 of the mean
 /// diagonal, growing ×10) if it fails. `false` if even that fails.
-fn robust_cholesky(k: &mut Vec<f64>, n: usize) -> bool {
-    let original = k.clone();
+fn robust_cholesky(k: &mut [f64], n: usize) -> bool {
+    let original = k.to_vec();
     let mean_diag = (0..n).map(|i| original[i * n + i]).sum::<f64>() / n.max(1) as f64;
     let mut jitter = 0.0;
     for attempt in 0..8 {
@@ -809,14 +809,14 @@ mod tests {
             sigma_n: 0.01,
         };
         let e = m.evaluate(h).unwrap();
-        let eps = 1e-6;
+        let eps: f64 = 1e-6;
         let ln = |h: Hyper| m.evaluate(h).unwrap().log_likelihood;
         let fd = [
             (ln(Hyper {
-                sigma_f: h.sigma_f * (eps as f64).exp(),
+                sigma_f: h.sigma_f * eps.exp(),
                 ..h
             }) - ln(Hyper {
-                sigma_f: h.sigma_f * (-eps as f64).exp(),
+                sigma_f: h.sigma_f * (-eps).exp(),
                 ..h
             })) / (2.0 * eps),
             (ln(Hyper {
