@@ -389,8 +389,8 @@ fn log_likelihood_beta_and_gradient_match_the_reference() {
         assert!(rel_err(e.log_likelihood, opt.log_likelihood) <= TOL_LL);
         assert!(rel_err(e.beta, opt.beta) <= TOL_BETA);
         let names = ["sigma_f", "length_scale", "sigma_n"];
-        for j in 0..3 {
-            if opt.active_bounds.iter().any(|b| b.starts_with(names[j])) {
+        for (j, name) in names.iter().enumerate() {
+            if opt.active_bounds.iter().any(|b| b.starts_with(name)) {
                 // On the σ_n floor the gradient pushes against the bound.
                 assert!(rel_err(e.gradient_log[j], opt.gradient_log[j]) <= TOL_GRAD);
                 assert!(e.gradient_log[j] < 0.0, "{}: floor is binding", rs.name);
