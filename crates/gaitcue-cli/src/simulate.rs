@@ -4,7 +4,9 @@ use anyhow::{Context, Result};
 use clap::Args;
 use gaitcue_core::beats::cue_on_time_s;
 use gaitcue_core::protocol::{Direction, Protocol};
-use gaitcue_core::{CadenceMode, ControllerConfig, CueDecision, EstimatorConfig, StrategyKind, TrialPlan};
+use gaitcue_core::{
+    CadenceMode, ControllerConfig, CueDecision, EstimatorConfig, StrategyKind, TrialPlan,
+};
 use gaitcue_sim::protocol::{control_walk, simulate_trial, SimulatedTrial};
 use gaitcue_sim::{CohortDistribution, SimulatedParticipant};
 use rand::{RngCore, SeedableRng};
@@ -250,7 +252,12 @@ fn summarise(
     let (mae_cvg, n_cvg) = mean_abs_error(trial, 70.0, cue_s);
     let cue_end = trial.log.t0_s + cue_s;
     let on_s = cue_on_time_s(&trial.log.trains, cue_end);
-    let n_cues = trial.log.windows.iter().filter(|w| w.decision.is_cue()).count();
+    let n_cues = trial
+        .log
+        .windows
+        .iter()
+        .filter(|w| w.decision.is_cue())
+        .count();
     let (band_lo, band_hi) = trial.config.band_hz();
     serde_json::json!({
         "baseline_hz": baseline,
