@@ -15,9 +15,7 @@ pub use export::export_session;
 
 use crate::audio::{BeatLog, BeatRecord};
 use crate::error::{IoError, Result};
-use gaitcue_core::{
-    CueDecision, CueTrain, NoCueReason, Sample, SampleFault, Step, StrideEvent, WindowReport,
-};
+use gaitcue_core::{CueDecision, CueTrain, Sample, SampleFault, Step, StrideEvent, WindowReport};
 use rusqlite::{params, Connection, OptionalExtension};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -686,25 +684,6 @@ impl Drop for SessionWriter {
     }
 }
 
-fn quality_str(q: gaitcue_core::WindowQuality) -> &'static str {
-    use gaitcue_core::WindowQuality::*;
-    match q {
-        Good => "good",
-        Settling => "settling",
-        Implausible => "implausible",
-        SuspectLock => "suspect_lock",
-    }
-}
-
-fn phase_str(p: gaitcue_core::AdaptivePhase) -> &'static str {
-    use gaitcue_core::AdaptivePhase::*;
-    match p {
-        Random => "random",
-        Exploration => "exploration",
-        Converged => "converged",
-    }
-}
-
 /// Kind name and detail of a sample fault, as stored.
 pub fn sample_fault_text(f: &SampleFault) -> (&'static str, String) {
     match *f {
@@ -959,11 +938,7 @@ fn insert_window(
     let (decision, reason, cue, proposed, phase, start, iters) = match r.decision {
         CueDecision::NoCue { reason } => (
             "no_cue",
-            Some(match reason {
-                NoCueReason::InBand => "in_band".to_string(),
-                NoCueReason::CueingOff => "cueing_off".to_string(),
-                NoCueReason::Untrusted(q) => format!("untrusted_{}", quality_str(q)),
-            }),
+            Some(reason.as_str().to_string()),
             None,
             None,
             None,
@@ -981,7 +956,7 @@ fn insert_window(
             None,
             Some(cue_hz),
             Some(proposed_hz),
-            phase.map(phase_str),
+            phase.map(|p| p.as_str()),
             start_hz,
             Some(optimiser_iterations),
         ),
@@ -1004,7 +979,7 @@ fn insert_window(
         w.instant_hz,
         w.mean_hz,
         w.duration_s,
-        quality_str(w.quality),
+        w.quality.as_str(),
         w.contiguous,
         r.target_hz,
         r.in_band,
