@@ -64,7 +64,7 @@ pub fn run(args: EstimateArgs) -> Result<()> {
                 w.stride_hz,
                 w.instant_hz,
                 w.mean_hz,
-                quality_name(w.quality)
+                w.quality.as_str()
             )?;
             if w.t_s - t0 >= args.settle_s && w.is_good() {
                 integral += w.mean_hz * w.duration_s;
@@ -99,13 +99,4 @@ pub fn run(args: EstimateArgs) -> Result<()> {
     });
     println!("{}", serde_json::to_string_pretty(&summary)?);
     Ok(())
-}
-
-pub fn quality_name(q: gaitcue_core::WindowQuality) -> &'static str {
-    match q {
-        gaitcue_core::WindowQuality::Good => "good",
-        gaitcue_core::WindowQuality::Settling => "settling",
-        gaitcue_core::WindowQuality::Implausible => "implausible",
-        gaitcue_core::WindowQuality::SuspectLock => "suspect_lock",
-    }
 }

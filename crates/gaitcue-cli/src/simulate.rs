@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 #[derive(Args)]
 pub struct SimulateArgs {
     /// Cue strategy of the trial.
-    #[arg(long, default_value = "adaptive", value_parser = ["fixed", "proportional", "adaptive"])]
+    #[arg(long, default_value = "adaptive", value_parser = ["fixed", "proportional", "adaptive", "adaptive-plus"])]
     pub strategy: String,
     /// Target: baseline ×1.2 (`up`) or ×0.8 (`down`).
     #[arg(long, default_value = "up")]
@@ -178,7 +178,7 @@ instant_hz,mean_hz,true_stride_hz\n",
             num(w.decision.cue_hz()),
             u8::from(w.decision.is_cue()),
             gp,
-            crate::estimate::quality_name(w.window.quality),
+            w.window.quality.as_str(),
             u8::from(w.in_band),
             phase,
             start,

@@ -85,6 +85,23 @@ pub enum NoCueReason {
     CueingOff,
     /// The window could not be trusted (settling, implausible, suspect lock).
     Untrusted(WindowQuality),
+    /// Out of band, but the strategy judged a cue not worth playing (adaptive-plus).
+    Declined,
+}
+
+impl NoCueReason {
+    /// Name as stored and exported.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            NoCueReason::InBand => "in_band",
+            NoCueReason::CueingOff => "cueing_off",
+            NoCueReason::Untrusted(WindowQuality::Good) => "untrusted_good",
+            NoCueReason::Untrusted(WindowQuality::Settling) => "untrusted_settling",
+            NoCueReason::Untrusted(WindowQuality::Implausible) => "untrusted_implausible",
+            NoCueReason::Untrusted(WindowQuality::SuspectLock) => "untrusted_suspect_lock",
+            NoCueReason::Declined => "declined",
+        }
+    }
 }
 
 /// The decision taken at a window.
@@ -267,6 +284,22 @@ impl Controller {
                 max_cue_hz: self.cfg.max_cue_hz(),
             };
             let choice = self.strategy.choose(&ctx);
+            if choice.decline {
+                let decision = CueDecision::NoCue {
+                    reason: NoCueReason::Declined,
+                };
+                self.prev = Some((f, 0.0));
+                return (
+                    WindowReport {
+                        window: w,
+                        target_hz: target,
+                        in_band,
+                        decision,
+                        model,
+                    },
+                    None,
+                );
+            }
             let proposed = if choice.cue_hz.is_finite() {
                 choice.cue_hz
             } else {

@@ -177,6 +177,18 @@ pub struct WindowEvent {
     pub contiguous: bool,
 }
 
+impl WindowQuality {
+    /// Name as stored and exported.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            WindowQuality::Good => "good",
+            WindowQuality::Settling => "settling",
+            WindowQuality::Implausible => "implausible",
+            WindowQuality::SuspectLock => "suspect_lock",
+        }
+    }
+}
+
 impl WindowEvent {
     pub fn is_good(&self) -> bool {
         self.quality == WindowQuality::Good

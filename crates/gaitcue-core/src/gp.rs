@@ -403,6 +403,14 @@ impl ResponseModel {
 
     /// Predictive mean (Hz) and standard deviation including observation noise (Hz) at `x`.
     pub fn predict(&self, x: [f64; 2]) -> Option<(f64, f64)> {
+        let (mean, latent_sd) = self.predict_latent(x)?;
+        let sn = self.fit.as_ref()?.hyper.sigma_n;
+        Some((mean, (latent_sd * latent_sd + sn * sn).sqrt()))
+    }
+
+    /// Predictive mean (Hz) and standard deviation of the latent response, without observation noise
+    /// (Hz): the model's own uncertainty, which shrinks where data accumulate.
+    pub fn predict_latent(&self, x: [f64; 2]) -> Option<(f64, f64)> {
         let fit = self.fit.as_ref()?;
         let h = fit.hyper;
         let n = self.xs.len();
@@ -416,7 +424,7 @@ impl ResponseModel {
         let mean = fit.beta + v.iter().zip(&fit.alpha).map(|(k, a)| k * a).sum::<f64>();
         dense::forward(&fit.chol_l, n, &mut v);
         let v2: f64 = v.iter().map(|x| x * x).sum();
-        let var = (sf2 - v2).max(0.0) + h.sigma_n * h.sigma_n;
+        let var = (sf2 - v2).max(0.0);
         Some((mean, var.sqrt()))
     }
 

@@ -34,7 +34,7 @@ pub use estimator::{
 pub use gp::{GpConfig, ModelReport, ResponseModel};
 pub use oscillator::{AdaptiveOscillator, OscillatorParams};
 pub use session::{run_trial, CueOutput, Sample, SampleSource, TrialLog, TrialPlan};
-pub use strategy::{AdaptivePhase, CueContext, CueStrategy, StrategyKind};
+pub use strategy::{AdaptivePhase, AdaptivePlusConfig, CueContext, CueStrategy, StrategyKind};
 
 /// Steps per minute shown to people for a stride frequency in Hz (one stride is two steps).
 pub fn steps_per_min(stride_hz: f64) -> f64 {
