@@ -24,35 +24,6 @@ pub trait CueOutput {
     fn play(&mut self, train: &CueTrain);
 }
 
-/// Drive `controller` with every sample of `source` until it ends or `until_t_s` is reached, sending every
-/// train to `output` and every step to `observe`. Returns the number of samples processed.
-pub fn run<S, O, F>(
-    controller: &mut Controller,
-    source: &mut S,
-    output: &mut O,
-    until_t_s: f64,
-    mut observe: F,
-) -> u64
-where
-    S: SampleSource + ?Sized,
-    O: CueOutput + ?Sized,
-    F: FnMut(&Sample, &Step),
-{
-    let mut n = 0u64;
-    while let Some(sample) = source.next_sample() {
-        if sample.t_s >= until_t_s {
-            break;
-        }
-        let step = controller.push_sample(sample.t_s, sample.gyro_deg_s);
-        if let Some(train) = &step.train {
-            output.play(train);
-        }
-        observe(&sample, &step);
-        n += 1;
-    }
-    n
-}
-
 /// One trial of the protocol: `duration_s` long, cues allowed only before `cue_until_s` (trial time).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrialPlan {

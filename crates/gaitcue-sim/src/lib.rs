@@ -12,7 +12,7 @@
 //! - [`protocol`]: the control walk and cued trials through the core's trial loop, with the true
 //!   cadence beside every window.
 //! - [`shared`]: [`Shared`], to pass one participant as both the source and the output of
-//!   `gaitcue_core::session::run`.
+//!   `gaitcue_core::run_trial`.
 //! - [`fit`]: the least-squares fit behind the waveform constants (pure; the example reads the files).
 //!
 //! No I/O, no clocks, no allocation per sample. The crate README documents every parameter.

@@ -1,21 +1,22 @@
 //! Use one participant as both ends of a session.
 //!
-//! `gaitcue_core::session::run` takes the sample source and the cue output as two separate `&mut`
+//! `gaitcue_core::run_trial` takes the sample source and the cue output as two separate `&mut`
 //! borrows, but a simulated person is both: the gyroscope *and* the ears. [`Shared`] lends one
 //! `RefCell` to both roles, borrowing it only for the duration of each `next_sample` or `play` call, so
 //! the one session loop of the core drives simulations unchanged (SPEC §1: one code path).
 //!
 //! ```
 //! use std::cell::RefCell;
-//! use gaitcue_core::{session, Controller, ControllerConfig, StrategyKind};
+//! use gaitcue_core::{run_trial, Controller, ControllerConfig, StrategyKind, TrialPlan};
 //! use gaitcue_sim::{CohortDistribution, Shared, SimulatedParticipant};
 //!
 //! let traits = CohortDistribution::default().typical();
 //! let person = RefCell::new(SimulatedParticipant::new(traits, 7).unwrap());
 //! let f = traits.preferred_stride_hz;
 //! let mut c = Controller::new(ControllerConfig::paper(StrategyKind::Fixed, 1.2 * f, f)).unwrap();
-//! let n = session::run(&mut c, &mut Shared::new(&person), &mut Shared::new(&person), 30.0, |_, _| {});
-//! assert_eq!(n, 30 * 285);
+//! let plan = TrialPlan { duration_s: 30.0, cue_until_s: 30.0 };
+//! let log = run_trial(&mut c, &mut Shared::new(&person), &mut Shared::new(&person), plan, |_, _| {});
+//! assert_eq!(log.samples, 30 * 285);
 //! person.borrow_mut().rest(120.0).unwrap();
 //! ```
 
@@ -52,7 +53,7 @@ impl<T: CueOutput> CueOutput for Shared<'_, T> {
 mod tests {
     use super::*;
     use crate::{CohortDistribution, SimulatedParticipant};
-    use gaitcue_core::{session, Controller, ControllerConfig, StrategyKind};
+    use gaitcue_core::{run_trial, Controller, ControllerConfig, StrategyKind, TrialPlan};
 
     #[test]
     fn a_fixed_cue_session_reaches_the_participant_through_the_core_loop() {
@@ -63,11 +64,15 @@ mod tests {
         let mut c = Controller::new(cfg).unwrap();
         let mut trains = 0;
         let mut late_hz = Vec::new();
-        session::run(
+        let plan = TrialPlan {
+            duration_s: 90.0,
+            cue_until_s: 90.0,
+        };
+        run_trial(
             &mut c,
             &mut Shared::new(&person),
             &mut Shared::new(&person),
-            90.0,
+            plan,
             |s, step| {
                 trains += usize::from(step.train.is_some());
                 if s.t_s > 60.0 {
