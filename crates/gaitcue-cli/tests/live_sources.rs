@@ -284,3 +284,47 @@ fn a_serial_port_streams_lines() {
     );
     assert!(count(&conn, "SELECT COUNT(*) FROM windows") >= 2);
 }
+
+/// Lab Streaming Layer through the Python bridge (crates/gaitcue-io/tools/lsl_bridge.py). Runs where
+/// `pylsl` is importable by `$GAITCUE_PYTHON` (default python3); elsewhere it says so and passes.
+#[test]
+fn lsl_through_the_bridge_when_pylsl_is_there() {
+    let py = std::env::var("GAITCUE_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = std::process::Command::new(&py)
+        .args(["-c", "import pylsl"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !ok {
+        eprintln!("skipped: {py} cannot import pylsl (pip install pylsl; set GAITCUE_PYTHON)");
+        return;
+    }
+    let bridge = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../gaitcue-io/tools/lsl_bridge.py"
+    );
+    let mut outlet = std::process::Command::new(&py)
+        .args([bridge, "--fake", "8"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("lsl.sqlite");
+    let shell = format!(
+        "{py} {bridge} --timeout 2 2>/dev/null | {BIN} run --input stdin --target-hz 1 --status off --db {}",
+        db.display()
+    );
+    let out = std::process::Command::new("sh")
+        .args(["-c", &shell])
+        .output()
+        .unwrap();
+    let _ = outlet.wait();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let conn = open_db(&db);
+    assert!(count(&conn, "SELECT COUNT(*) FROM samples") > 500);
+    assert!(count(&conn, "SELECT COUNT(*) FROM windows") >= 1);
+}

@@ -154,6 +154,11 @@ impl CardOut {
         self.cmd_tx.push(cmd).is_ok()
     }
 
+    /// No beat handed over and not yet reported.
+    pub(super) fn idle(&self) -> bool {
+        self.pending.iter().all(|s| s.is_none())
+    }
+
     /// Events the callback reported since the last call.
     pub(super) fn drain<F: FnMut(RenderEvent)>(&mut self, mut f: F) {
         while let Ok(e) = self.ev_rx.pop() {

@@ -209,6 +209,8 @@ pub struct Metronome {
     cfg: MetronomeConfig,
     rate_hz: u32,
     origin_t_s: Option<f64>,
+    /// Sound card: smoothed estimate of the origin from recent samples, and when it was last updated.
+    clock_estimate: Option<(f64, f64)>,
     last_t_s: f64,
     failed: bool,
     log: Option<Box<dyn BeatLog>>,
@@ -287,6 +289,7 @@ impl Metronome {
             cfg,
             rate_hz,
             origin_t_s: None,
+            clock_estimate: None,
             last_t_s: f64::NAN,
             failed: false,
             log: None,
@@ -506,6 +509,20 @@ impl Metronome {
                 });
                 if let Some(msg) = c.take_failure() {
                     write_error = Some(msg);
+                }
+                // Follow the drift between the sensor clock and the sound card's clock: a smoothed
+                // estimate of the origin (10 updates per second of sensor time), adopted only while no beat
+                // is in flight, so a train is always placed and reported with one origin.
+                let cand =
+                    now_t_s + self.cfg.output_latency_s - c.next_frame() as f64 / rate as f64;
+                let est = match self.clock_estimate {
+                    None => (cand, now_t_s),
+                    Some((e, last)) if now_t_s - last >= 0.1 => (e + 0.05 * (cand - e), now_t_s),
+                    Some(e) => e,
+                };
+                self.clock_estimate = Some(est);
+                if c.idle() && (est.0 - origin).abs() > 0.002 {
+                    self.origin_t_s = Some(est.0);
                 }
             }
         }
