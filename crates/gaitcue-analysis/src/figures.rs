@@ -3,8 +3,8 @@
 //! `dejavu` crate), so no system font is needed.
 
 use crate::outcomes::{
-    cue_minus_cadence, decay_after_last_cue, model_by_window, Method, Outcome, OutcomeRow,
-    EXPLORATION_S,
+    cue_minus_cadence, decay_after_last_cue, exploration_s, model_by_window, Method, Outcome,
+    OutcomeRow,
 };
 use crate::record::{sounded_beat_times, Strategy, TrialKind, TrialRecord};
 use gaitcue_core::protocol::Direction;
@@ -409,7 +409,8 @@ pub fn model_curve(trials: &[TrialRecord]) -> (Vec<ModelPoint>, Option<f64>) {
         .filter(|t| t.kind.strategy() == Some(Strategy::Adaptive))
     {
         let series = model_by_window(t);
-        if let Some(last_exp) = series.iter().rposition(|p| p.1 < EXPLORATION_S) {
+        let exp_s = exploration_s(&t.plan);
+        if let Some(last_exp) = series.iter().rposition(|p| p.1 < exp_s) {
             exp_idx.push(last_exp as f64 + 0.5);
         }
         for (i, _, e, v) in series {
@@ -601,7 +602,10 @@ where
     ))?;
     if t.kind.strategy() == Some(Strategy::Adaptive) {
         chart.draw_series(DashedLineSeries::new(
-            vec![(EXPLORATION_S, range.0), (EXPLORATION_S, range.1)],
+            vec![
+                (exploration_s(&t.plan), range.0),
+                (exploration_s(&t.plan), range.1),
+            ],
             5,
             4,
             BLACK.stroke_width(1),

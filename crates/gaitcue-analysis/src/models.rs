@@ -14,6 +14,8 @@ pub struct ModelResult {
     pub direction: Direction,
     /// Method levels, reference first.
     pub methods: Vec<Method>,
+    /// Levels left out of the fit because they have no observation (e.g. no silent window at all).
+    pub dropped: Vec<Method>,
     pub n_obs: usize,
     pub n_participants: usize,
     pub test: Result<LrTest, String>,
@@ -72,7 +74,10 @@ pub fn model_data(rows: &[OutcomeRow], outcome: Outcome, direction: Direction) -
 pub fn fit_model(rows: &[OutcomeRow], outcome: Outcome, direction: Direction) -> ModelResult {
     let data = model_data(rows, outcome, direction);
     let methods: Vec<Method> = outcome.methods().to_vec();
-    let names: Vec<&str> = methods.iter().map(|m| m.as_str()).collect();
+    let (present, dropped): (Vec<Method>, Vec<Method>) = methods
+        .iter()
+        .partition(|m| data.level.iter().any(|l| l == m.as_str()));
+    let names: Vec<&str> = present.iter().map(|m| m.as_str()).collect();
     let mut groups: Vec<&str> = data.group.iter().map(String::as_str).collect();
     groups.sort_unstable();
     groups.dedup();
@@ -83,6 +88,13 @@ pub fn fit_model(rows: &[OutcomeRow], outcome: Outcome, direction: Direction) ->
             "needs at least 2 participants (has {})",
             groups.len()
         ))
+    } else if present.first() != methods.first() {
+        Err(format!(
+            "the reference level {} has no observations",
+            methods[0].as_str()
+        ))
+    } else if present.len() < 2 {
+        Err("only one method has observations".to_string())
     } else {
         likelihood_ratio_test_with_levels(&data, &names).map_err(|e| e.to_string())
     };
@@ -90,6 +102,7 @@ pub fn fit_model(rows: &[OutcomeRow], outcome: Outcome, direction: Direction) ->
         outcome,
         direction,
         methods,
+        dropped,
         n_obs: data.len(),
         n_participants: groups.len(),
         test,
@@ -151,7 +164,9 @@ impl ModelResult {
                             row.ci_low = Some(e.ci_low);
                             row.ci_high = Some(e.ci_high);
                         }
-                        if t.full.on_boundary {
+                        if self.dropped.contains(m) {
+                            row.note = "no observations: left out of the model".into();
+                        } else if t.full.on_boundary {
                             row.note = "random-intercept variance on the boundary (0)".into();
                         }
                     }
@@ -243,6 +258,16 @@ mod tests {
         assert_eq!(lme_rows.len(), 4);
         assert_eq!(lme_rows[0].term, "intercept");
         assert!((lme_rows[0].estimate.unwrap() - 0.22).abs() < 0.01);
+        // A method without observations is left out, the others still fitted.
+        let fewer: Vec<OutcomeRow> = rows
+            .iter()
+            .filter(|r| r.method != Method::AdaptiveCvg)
+            .cloned()
+            .collect();
+        let m = fit_model(&fewer, Outcome::TargetMae, Direction::Up);
+        assert_eq!(m.test.as_ref().unwrap().df, 2);
+        assert_eq!(m.dropped, vec![Method::AdaptiveCvg]);
+        assert!(m.rows()[3].estimate.is_none() && m.rows()[3].lr_stat.is_some());
         let none = fit_model(&rows, Outcome::TargetMae, Direction::Down);
         assert!(none.test.is_err() && none.rows()[2].note == "no data");
     }

@@ -5,6 +5,8 @@
 //! the rest of the cue period (`cvg`). Definitions, all over *good* windows (trusted by the estimator)
 //! whose closing time lies in the phase:
 //!
+//! (A protocol shortened for tests scales the 70 s with its cue period: [`exploration_s`].)
+//!
 //! - **target MAE** (Hz): mean |f_k − f_target| of the window cadences.
 //! - **intermediate MAE** (Hz): the same over the *silent* windows only: windows during none of which a
 //!   beat train was playing (SPEC §5's cue-on spans), within the first 6 min.
@@ -27,6 +29,15 @@ use serde::Serialize;
 
 /// Length of the adaptive strategy's exploration phase from the start of the trial (s), as the paper.
 pub const EXPLORATION_S: f64 = 70.0;
+
+/// The paper's cue period (s), against which a shortened protocol scales the exploration phase.
+pub const PAPER_CUE_PERIOD_S: f64 = 360.0;
+
+/// Exploration phase of a trial with this plan: the paper's 70 s, scaled down in proportion for a
+/// protocol whose cue period is shorter than the paper's 360 s (tests and demos).
+pub fn exploration_s(plan: &gaitcue_core::TrialPlan) -> f64 {
+    EXPLORATION_S * (plan.cue_until_s / PAPER_CUE_PERIOD_S).min(1.0)
+}
 
 /// Bounds of the decay-rate search (1/s).
 pub const DECAY_K_MIN: f64 = 1e-3;
@@ -252,11 +263,12 @@ pub fn trial_outcomes(trial: &TrialRecord) -> Vec<OutcomeRow> {
         return Vec::new();
     };
     let cue_until = trial.plan.cue_until_s;
+    let exp_s = exploration_s(&trial.plan).min(cue_until);
     let phases: Vec<(Phase, f64, f64)> = if strategy == Strategy::Adaptive {
         vec![
             (Phase::All, 0.0, cue_until),
-            (Phase::Exp, 0.0, EXPLORATION_S.min(cue_until)),
-            (Phase::Cvg, EXPLORATION_S.min(cue_until), cue_until),
+            (Phase::Exp, 0.0, exp_s),
+            (Phase::Cvg, exp_s, cue_until),
         ]
     } else {
         vec![(Phase::All, 0.0, cue_until)]
@@ -347,7 +359,7 @@ pub fn cue_minus_cadence(trial: &TrialRecord) -> Vec<(Method, f64)> {
             let c = w.cue_hz?;
             let phase = if strategy != Strategy::Adaptive {
                 Phase::All
-            } else if w.t_s - trial.t0_s < EXPLORATION_S {
+            } else if w.t_s - trial.t0_s < exploration_s(&trial.plan) {
                 Phase::Exp
             } else {
                 Phase::Cvg

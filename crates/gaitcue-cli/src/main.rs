@@ -1,9 +1,11 @@
 //! `gaitcue`: thin command-line glue over the gaitcue libraries.
 
+mod analyze;
 mod estimate;
 mod live;
 mod recording;
 mod simulate;
+mod study;
 
 use clap::{Parser, Subcommand};
 
@@ -32,6 +34,10 @@ enum Command {
     Audio(live::AudioArgs),
     /// Export a stored session as CSV files.
     Export(live::ExportArgs),
+    /// The whole study protocol: in silico (`study simulate`) or with a participant (`study run`).
+    Study(study::StudyArgs),
+    /// Outcomes, mixed models, figures and an HTML report of a study database.
+    Analyze(analyze::AnalyzeArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +49,8 @@ fn main() -> std::process::ExitCode {
         Command::Send(a) => live::send(a),
         Command::Audio(a) => live::audio(a),
         Command::Export(a) => live::export(a),
+        Command::Study(a) => study::run(a),
+        Command::Analyze(a) => analyze::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
