@@ -103,6 +103,7 @@ fn udp_realtime_replay_matches_estimate_and_beats_sit_on_their_samples() {
         offline.len(),
         "live {live:?}\noffline {offline:?}"
     );
+    eprintln!("{} windows identical (replay took {took:.2} s)", live.len());
     for (a, b) in live.iter().zip(&offline) {
         assert_eq!(a["window"], b["window"]);
         let f =
@@ -181,6 +182,11 @@ fn check_wav_against_db(wav: &std::path::Path, conn: &rusqlite::Connection, orig
             covered[f + i] = true;
         }
     }
+    eprintln!(
+        "{} beats played, each on its scheduled sample of {}",
+        played.len(),
+        wav.display()
+    );
     let stray = samples
         .iter()
         .zip(&covered)
