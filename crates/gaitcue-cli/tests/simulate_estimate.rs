@@ -199,9 +199,9 @@ fn estimate_accepts_projection_units_and_modes() {
             rad.push_str(l);
         } else {
             let mut f: Vec<String> = l.split(',').map(String::from).collect();
-            for c in 1..4 {
-                let v: f64 = f[c].parse().unwrap();
-                f[c] = format!("{:.9}", v.to_radians());
+            for field in f.iter_mut().skip(1).take(3) {
+                let v: f64 = field.parse().unwrap();
+                *field = format!("{:.9}", v.to_radians());
             }
             rad.push_str(&f.join(","));
         }
