@@ -99,19 +99,11 @@ fn refit_and_decide(bencher: Bencher, n: usize) {
         });
 }
 
+/// One exact log-likelihood + gradient evaluation (Cholesky, K⁻¹, traces): the unit of a refit.
 #[divan::bench(args = [100])]
 fn one_gradient_evaluation(bencher: Bencher, n: usize) {
     let (s, _, _, _) = trained(n);
     let m = s.model().unwrap();
     let h = m.hyper().unwrap();
     bencher.bench_local(|| divan::black_box(m.evaluate(h)));
-}
-
-#[divan::bench(args = [100])]
-fn fit_iterations(bencher: Bencher, n: usize) {
-    let (s, f, c, f_next) = trained(n);
-    let mut s2 = s.clone();
-    let r = s2.observe(f, c, f_next).unwrap();
-    eprintln!("n={n}: fit iterations {}", r.fit_iterations);
-    bencher.bench_local(|| 0);
 }
