@@ -569,6 +569,17 @@ impl ResponseModel {
         }
     }
 
+    /// Append the paper's data point for one window transition, X = (f_{k−1}, c_{k−1}) → Y = f_k (c = 0
+    /// when no cue was played), and refit.
+    pub fn add_transition(
+        &mut self,
+        prev_stride_hz: f64,
+        prev_cue_hz: f64,
+        stride_hz: f64,
+    ) -> ModelReport {
+        self.add_point([prev_stride_hz, prev_cue_hz], stride_hz)
+    }
+
     /// Append one point and refit. Returns the model report; `pred_*` is the prediction at `x` made
     /// before the point was added.
     pub fn add_point(&mut self, x: [f64; 2], y: f64) -> ModelReport {

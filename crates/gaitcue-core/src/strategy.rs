@@ -234,7 +234,7 @@ impl CueStrategy for AdaptiveStrategy {
     ) -> Option<ModelReport> {
         Some(
             self.model
-                .add_point([prev_stride_hz, prev_cue_hz], stride_hz),
+                .add_transition(prev_stride_hz, prev_cue_hz, stride_hz),
         )
     }
 
@@ -390,7 +390,7 @@ impl CueStrategy for AdaptivePlusStrategy {
     ) -> Option<ModelReport> {
         Some(
             self.model
-                .add_point([prev_stride_hz, prev_cue_hz], stride_hz),
+                .add_transition(prev_stride_hz, prev_cue_hz, stride_hz),
         )
     }
 
