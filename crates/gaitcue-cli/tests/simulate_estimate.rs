@@ -133,25 +133,28 @@ fn simulate_runs_every_strategy_and_direction() {
     }
 }
 
+/// Run `gaitcue estimate` on `input` with `args`, windows to `out`; the JSON summary it prints.
+fn estimate(input: &Path, out: &Path, args: &[&str]) -> serde_json::Value {
+    let o = gaitcue()
+        .arg("estimate")
+        .args(args)
+        .arg("--input")
+        .arg(input)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
 #[test]
 fn estimate_on_real_thigh_data_matches_the_reference() {
     let gt = [("walk_4_left", 0.8546), ("walk_6_right", 1.0094)];
     for (rec, truth) in gt {
         let d = tmp(&format!("est-{rec}"));
         let input = data(&format!("tum_thigh_shank_foot/{rec}_thigh_imu_100hz.csv"));
-        let out = gaitcue()
-            .args(["estimate", "--axis", "gyr_x", "--input"])
-            .arg(&input)
-            .arg("--out")
-            .arg(d.join("w.csv"))
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let s = estimate(&input, &d.join("w.csv"), &["--axis", "gyr_x"]);
         let mean = s["mean_stride_hz"].as_f64().unwrap();
         let n = s["n_strides"].as_u64().unwrap();
         assert!(
@@ -169,26 +172,13 @@ fn estimate_on_real_thigh_data_matches_the_reference() {
 fn estimate_accepts_projection_units_and_modes() {
     let d = tmp("est-proj");
     let input = data("tum_thigh_shank_foot/walk_4_right_thigh_imu_100hz.csv");
-    let out = gaitcue()
-        .args([
-            "estimate",
-            "--axis",
-            "proj:0.84,0.543,0.015",
-            "--cadence",
-            "window-mean",
-            "--input",
-        ])
-        .arg(&input)
-        .arg("--out")
-        .arg(d.join("w.csv"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let proj = [
+        "--axis",
+        "proj:0.84,0.543,0.015",
+        "--cadence",
+        "window-mean",
+    ];
+    let s = estimate(&input, &d.join("w.csv"), &proj);
     let mean = s["mean_stride_hz"].as_f64().unwrap();
     assert!(((mean - 0.8545) / 0.8545).abs() < 0.005, "{mean}");
     // The same data in rad/s, declared as such, gives the same answer.
@@ -209,24 +199,8 @@ fn estimate_accepts_projection_units_and_modes() {
     }
     let rad_path = d.join("rad.csv");
     std::fs::write(&rad_path, rad).unwrap();
-    let out = gaitcue()
-        .args([
-            "estimate",
-            "--axis",
-            "proj:0.84,0.543,0.015",
-            "--cadence",
-            "window-mean",
-            "--units",
-            "rad/s",
-            "--input",
-        ])
-        .arg(&rad_path)
-        .arg("--out")
-        .arg(d.join("w2.csv"))
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let s2: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rad_args = [&proj[..], &["--units", "rad/s"]].concat();
+    let s2 = estimate(&rad_path, &d.join("w2.csv"), &rad_args);
     assert!((s2["mean_stride_hz"].as_f64().unwrap() - mean).abs() < 1e-4);
 }
 
