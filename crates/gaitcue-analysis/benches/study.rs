@@ -1,33 +1,61 @@
-//! The 25-participant in-silico study of the paper (control + 6 conditions × 7 min each, all cores)
-//! plus its whole analysis (outcomes and the 10 mixed models). Run with `cargo bench -p gaitcue-analysis`.
+//! The paper's 25-participant in-silico study (control + 6 conditions × 7 min each, all cores) and its
+//! analysis. Run with `cargo bench -p gaitcue-analysis`.
+//!
+//! - `study_25_end_to_end`: what `gaitcue study simulate --participants 25 --seed 1 --db s.sqlite &&
+//!   gaitcue analyze --db s.sqlite --out r` does: simulate, store in a fresh study database, load it
+//!   back, outcomes, the 10 mixed models, every figure (SVG + PNG) and the report.
+//! - `study_25_in_memory`: simulation, outcomes and models only.
+//! - `analysis_only`: outcomes and models of an already simulated study.
 
-use gaitcue_analysis::insilico::{simulate_all, InSilicoConfig};
+use gaitcue_analysis::insilico::{simulate_all, simulate_study, InSilicoConfig, SimulatedRun};
 use gaitcue_analysis::models::fit_all;
 use gaitcue_analysis::outcomes::outcomes;
+use gaitcue_analysis::report::{analyze, ReportMeta};
+use gaitcue_analysis::studydb::{load_study, store_simulated_run, StudyInfo};
+use gaitcue_analysis::TrialRecord;
+use gaitcue_io::db::StudyDb;
 
 fn main() {
     divan::main();
 }
 
-fn records(
-    runs: &[gaitcue_analysis::insilico::SimulatedRun],
-) -> Vec<gaitcue_analysis::TrialRecord> {
+fn records(runs: &[SimulatedRun]) -> Vec<TrialRecord> {
     runs.iter()
         .flat_map(|r| r.trials.iter().map(|t| t.record.clone()))
         .collect()
 }
 
-/// Simulation and analysis together, as `gaitcue study simulate` + `gaitcue analyze` compute them
-/// (without the database and the figures).
 #[divan::bench(sample_count = 3, sample_size = 1)]
-fn study_25_participants_and_analysis() -> usize {
-    let runs = simulate_all(&InSilicoConfig::paper(25, 1)).unwrap();
-    let rows = outcomes(&records(&runs));
-    let models = fit_all(&rows);
-    divan::black_box(models.len())
+fn study_25_end_to_end() -> usize {
+    let dir = std::env::temp_dir().join(format!("gaitcue-bench-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = InSilicoConfig::paper(25, 1);
+    let info = StudyInfo {
+        study_seed: 1,
+        participants: 25,
+        cohort: cfg.cohort.name.clone(),
+        protocol: cfg.protocol,
+    };
+    let db = StudyDb::open(dir.join("s.sqlite")).unwrap();
+    simulate_study(&cfg, &|| {}, |run| {
+        store_simulated_run(&db, &run, &info, false)
+    })
+    .unwrap();
+    let study = load_study(&db).unwrap();
+    let a = analyze(&study.trials, &ReportMeta::default(), &dir.join("r")).unwrap();
+    drop(db);
+    let _ = std::fs::remove_dir_all(&dir);
+    divan::black_box(a.models.len())
 }
 
-/// The analysis alone (outcomes + mixed models) of a 25-participant study.
+#[divan::bench(sample_count = 3, sample_size = 1)]
+fn study_25_in_memory() -> usize {
+    let runs = simulate_all(&InSilicoConfig::paper(25, 1)).unwrap();
+    let rows = outcomes(&records(&runs));
+    divan::black_box(fit_all(&rows).len())
+}
+
 #[divan::bench(sample_count = 10)]
 fn analysis_only(bencher: divan::Bencher) {
     let runs = simulate_all(&InSilicoConfig::paper(25, 1)).unwrap();
