@@ -13,8 +13,9 @@
 use crate::insilico::{SimulatedRun, SimulatedTrial};
 use crate::record::{Tlx, TrialKind, TrialRecord, WindowRecord};
 use gaitcue_core::beats::CueTrain;
-use gaitcue_core::{AdaptivePhase, CueDecision, ModelReport, TrialPlan, WindowQuality};
-use gaitcue_io::db::{iso_utc, sample_fault_text, Participant, SessionKind, StudyDb};
+use gaitcue_core::{AdaptivePhase, ModelReport, TrialPlan};
+use gaitcue_io::audio::{BeatRecord, BeatStatus};
+use gaitcue_io::db::{iso_utc, sample_fault_text, Participant, Rows, SessionKind, StudyDb};
 use rusqlite::{params, OptionalExtension};
 
 /// The in-silico study a participant belongs to (stored in each session's configuration).
@@ -24,24 +25,6 @@ pub struct StudyInfo {
     pub participants: usize,
     pub cohort: String,
     pub protocol: gaitcue_core::protocol::Protocol,
-}
-
-fn quality_str(q: WindowQuality) -> &'static str {
-    match q {
-        WindowQuality::Good => "good",
-        WindowQuality::Settling => "settling",
-        WindowQuality::Implausible => "implausible",
-        WindowQuality::SuspectLock => "suspect_lock",
-    }
-}
-
-fn phase_parse(s: &str) -> Option<AdaptivePhase> {
-    match s {
-        "random" => Some(AdaptivePhase::Random),
-        "exploration" => Some(AdaptivePhase::Exploration),
-        "converged" => Some(AdaptivePhase::Converged),
-        _ => None,
-    }
 }
 
 fn sql<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> String + '_ {
@@ -174,168 +157,40 @@ fn store_trial(
     )
     .map_err(sql("session"))?;
 
+    let rows = Rows::new(tx, session);
     if store_samples {
-        let mut st = tx
-            .prepare_cached(
-                "INSERT INTO samples(session_id, seq, t_s, gyro_deg_s) VALUES (?1, ?2, ?3, ?4)",
-            )
-            .map_err(sql("samples"))?;
-        for (seq, s) in t.samples.iter().enumerate() {
-            st.execute(params![session, seq as i64, s.t_s, s.gyro_deg_s])
-                .map_err(sql("samples"))?;
+        for (seq, smp) in t.samples.iter().enumerate() {
+            rows.sample(seq as u64, smp).map_err(sql("samples"))?;
         }
     }
-    {
-        let mut st = tx
-            .prepare_cached(
-                "INSERT INTO strides(session_id, stride, t_s, stride_hz) VALUES (?1, ?2, ?3, ?4)",
-            )
-            .map_err(sql("strides"))?;
-        for s in &t.strides {
-            st.execute(params![session, s.index as i64, s.t_s, s.stride_hz])
-                .map_err(sql("strides"))?;
-        }
+    for st in &t.strides {
+        rows.stride(st).map_err(sql("strides"))?;
     }
-    {
-        let mut st = tx
-            .prepare_cached(
-                "INSERT INTO faults(session_id, sample_seq, t_s, wall_s, kind, detail)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
-            )
+    for (seq, f) in &t.faults {
+        let (kind, detail) = sample_fault_text(f);
+        let ts = t.samples.get(*seq as usize).map(|s| s.t_s);
+        rows.fault(Some(*seq), ts, ts.unwrap_or(0.0), kind, &detail)
             .map_err(sql("faults"))?;
-        for (seq, f) in &t.faults {
-            let (kind, detail) = sample_fault_text(f);
-            let ts = t.samples.get(*seq as usize).map(|s| s.t_s);
-            st.execute(params![
-                session,
-                *seq as i64,
-                ts,
-                ts.unwrap_or(0.0),
-                kind,
-                detail
-            ])
-            .map_err(sql("faults"))?;
-        }
     }
-    insert_windows(tx, session, &t.log.windows)?;
-    insert_trains(tx, session, &t.log.windows, &r.trains, end_t)?;
+    for w in &t.log.windows {
+        rows.window(w).map_err(sql("windows"))?;
+    }
+    store_trains(&rows, &t.log.windows, &r.trains, end_t)?;
     Ok(())
 }
 
-fn insert_windows(
-    tx: &rusqlite::Transaction<'_>,
-    session: i64,
-    windows: &[gaitcue_core::WindowReport],
-) -> Result<(), String> {
-    let mut st = tx
-        .prepare_cached(
-            "INSERT INTO windows(session_id, window, t_s, stride_hz, instant_hz, mean_hz, duration_s,
-               quality, contiguous, target_hz, in_band, decision, no_cue_reason, cue_hz, proposed_hz,
-               adaptive_phase, start_hz, optimiser_iterations, model_n, model_beta, model_sigma_f,
-               model_length_scale, model_sigma_n, model_log_likelihood, model_pred_hz, model_pred_sd,
-               model_pred_error_hz, model_fit_iterations)
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18,
-               ?19, ?20, ?21, ?22, ?23, ?24, ?25, ?26, ?27, ?28)",
-        )
-        .map_err(sql("windows"))?;
-    for r in windows {
-        let w = &r.window;
-        let (decision, reason, cue, proposed, phase, start, iters) = match r.decision {
-            CueDecision::NoCue { reason } => (
-                "no_cue",
-                Some(reason.as_str().to_string()),
-                None,
-                None,
-                None,
-                None,
-                None,
-            ),
-            CueDecision::Cue {
-                cue_hz,
-                proposed_hz,
-                phase,
-                start_hz,
-                optimiser_iterations,
-            } => (
-                "cue",
-                None,
-                Some(cue_hz),
-                Some(proposed_hz),
-                phase.map(|p| p.as_str()),
-                start_hz,
-                Some(optimiser_iterations),
-            ),
-        };
-        let m = r.model.as_ref();
-        st.execute(params![
-            session,
-            w.index as i64,
-            w.t_s,
-            w.stride_hz,
-            w.instant_hz,
-            w.mean_hz,
-            w.duration_s,
-            quality_str(w.quality),
-            w.contiguous,
-            r.target_hz,
-            r.in_band,
-            decision,
-            reason,
-            cue,
-            proposed,
-            phase,
-            start,
-            iters,
-            m.map(|m| m.n as i64),
-            m.map(|m| m.beta),
-            m.map(|m| m.sigma_f),
-            m.map(|m| m.length_scale),
-            m.map(|m| m.sigma_n),
-            m.map(|m| m.log_likelihood),
-            m.map(|m| m.pred_hz),
-            m.map(|m| m.pred_sd),
-            m.map(|m| w.stride_hz - m.pred_hz),
-            m.map(|m| m.fit_iterations),
-        ])
-        .map_err(sql("windows"))?;
-    }
-    Ok(())
-}
-
-fn insert_trains(
-    tx: &rusqlite::Transaction<'_>,
-    session: i64,
+/// Trains, each started at the window that called for it, and what became of each beat: played if it
+/// sounded before the next train cancelled it and before the session ended, cancelled otherwise.
+fn store_trains(
+    rows: &Rows<'_>,
     windows: &[gaitcue_core::WindowReport],
     trains: &[CueTrain],
     end_t_s: f64,
 ) -> Result<(), String> {
-    let mut st = tx
-        .prepare_cached(
-            "INSERT INTO trains(session_id, train, window, cue_hz, first_beat_t_s, interval_s, n_beats,
-               cancels_from_t_s) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
-        )
-        .map_err(sql("trains"))?;
-    let mut bt = tx
-        .prepare_cached(
-            "INSERT INTO beats(session_id, train, beat, scheduled_t_s, frame, rendered_t_s, status)
-             VALUES (?1, ?2, ?3, ?4, NULL, ?5, ?6)",
-        )
-        .map_err(sql("beats"))?;
-    // Trains start at the window that called for them (the decision time is the window's closing time).
-    let mut wi = windows.iter().filter(|w| w.decision.is_cue()).peekable();
+    let mut wi = windows.iter().filter(|w| w.decision.is_cue());
     for (i, tr) in trains.iter().enumerate() {
-        let window = wi.next().map(|w| w.window.index as i64);
-        st.execute(params![
-            session,
-            tr.train,
-            window,
-            tr.cue_hz,
-            tr.first_beat_t_s,
-            tr.interval_s,
-            tr.n_beats,
-            tr.cancels_from_t_s
-        ])
-        .map_err(sql("trains"))?;
+        let window = wi.next().map(|w| w.window.index);
+        rows.train(tr, window).map_err(sql("trains"))?;
         let stop = trains
             .get(i + 1)
             .map(|n| n.cancels_from_t_s)
@@ -343,13 +198,20 @@ fn insert_trains(
             .min(end_t_s);
         for b in 0..tr.n_beats {
             let t = tr.beat_t_s(b);
-            let (rendered, status) = if t < stop {
-                (Some(t), "played")
-            } else {
-                (None, "cancelled")
+            let played = t < stop;
+            let record = BeatRecord {
+                train: tr.train,
+                beat: b,
+                scheduled_t_s: t,
+                frame: None,
+                rendered_t_s: played.then_some(t),
+                status: if played {
+                    BeatStatus::Played
+                } else {
+                    BeatStatus::Cancelled
+                },
             };
-            bt.execute(params![session, tr.train, b, t, rendered, status])
-                .map_err(sql("beats"))?;
+            rows.beat(&record).map_err(sql("beats"))?;
         }
     }
     Ok(())
@@ -559,7 +421,7 @@ pub fn load_windows(db: &StudyDb, id: i64) -> Result<Vec<WindowRecord>, String> 
                 good: quality == "good",
                 in_band: r.get(5)?,
                 cue_hz: if decision == "cue" { r.get(7)? } else { None },
-                phase: phase.as_deref().and_then(phase_parse),
+                phase: phase.as_deref().and_then(AdaptivePhase::from_name),
                 model: model.transpose()?,
             })
         })

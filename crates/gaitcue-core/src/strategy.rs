@@ -36,6 +36,19 @@ pub enum AdaptivePhase {
 }
 
 impl AdaptivePhase {
+    const ALL: [AdaptivePhase; 5] = [
+        AdaptivePhase::Random,
+        AdaptivePhase::Exploration,
+        AdaptivePhase::Converged,
+        AdaptivePhase::Explore,
+        AdaptivePhase::Exploit,
+    ];
+
+    /// The phase named `name` (as written by [`AdaptivePhase::as_str`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.as_str() == name)
+    }
+
     pub fn as_str(&self) -> &'static str {
         match self {
             AdaptivePhase::Random => "random",
@@ -490,6 +503,14 @@ mod tests {
             min_cue_hz: 0.65,
             max_cue_hz: 1.35,
         }
+    }
+
+    #[test]
+    fn phase_names_round_trip() {
+        for p in AdaptivePhase::ALL {
+            assert_eq!(AdaptivePhase::from_name(p.as_str()), Some(p));
+        }
+        assert_eq!(AdaptivePhase::from_name("nonsense"), None);
     }
 
     #[test]

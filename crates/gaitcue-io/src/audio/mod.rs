@@ -210,6 +210,7 @@ pub struct Metronome {
     rate_hz: u32,
     origin_t_s: Option<f64>,
     /// Sound card: smoothed estimate of the origin from recent samples, and when it was last updated.
+    #[cfg_attr(not(feature = "audio"), allow(dead_code))]
     clock_estimate: Option<(f64, f64)>,
     last_t_s: f64,
     failed: bool,
