@@ -8,9 +8,9 @@
 use crate::record::{Strategy, TrialKind, TrialRecord, WindowRecord};
 use gaitcue_core::protocol::{baseline_hz, condition_order, Condition, Protocol};
 use gaitcue_core::{
-    run_trial, Controller, ControllerConfig, CueOutput, CueTrain, Sample, SampleFault,
-    SampleSource, StrategyKind, StrideEvent, TrialLog, TrialPlan,
+    ControllerConfig, Sample, SampleFault, StrategyKind, StrideEvent, TrialLog, TrialPlan,
 };
+use gaitcue_sim::protocol::simulate_trial_observed;
 use gaitcue_sim::{CohortDistribution, Demographics, ParticipantTraits, SimulatedParticipant};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -96,23 +96,6 @@ pub fn participant_id(index: usize) -> String {
     format!("sim-{:03}", index + 1)
 }
 
-/// The simulated person is both the session's sample source and its cue output; `run_trial` needs the
-/// two as separate `&mut`, so each side borrows the one person in turn.
-struct Ears<'a>(&'a RefCell<SimulatedParticipant>);
-struct Legs<'a>(&'a RefCell<SimulatedParticipant>);
-
-impl SampleSource for Legs<'_> {
-    fn next_sample(&mut self) -> Option<Sample> {
-        self.0.borrow_mut().next_sample()
-    }
-}
-
-impl CueOutput for Ears<'_> {
-    fn play(&mut self, train: &CueTrain) {
-        self.0.borrow_mut().play(train)
-    }
-}
-
 fn record_of(
     participant: &str,
     position: u32,
@@ -150,31 +133,25 @@ fn run_one(
     plan: TrialPlan,
     store_samples: bool,
 ) -> Result<(TrialLog, Extra), String> {
-    let mut controller = Controller::new(cfg).map_err(|e| e.to_string())?;
     let mut x = Extra::default();
     if store_samples {
         x.samples.reserve((plan.duration_s * 285.0) as usize + 16);
     }
     let mut seq = 0u64;
-    let log = run_trial(
-        &mut controller,
-        &mut Legs(person),
-        &mut Ears(person),
-        plan,
-        |s, step| {
-            if store_samples {
-                x.samples.push(*s);
-            }
-            if let Some(st) = step.stride {
-                x.strides.push(st);
-            }
-            if let Some(f) = step.fault {
-                x.faults.push((seq, f));
-            }
-            seq += 1;
-        },
-    );
-    Ok((log, x))
+    let trial = simulate_trial_observed(person, cfg, plan, |s, step| {
+        if store_samples {
+            x.samples.push(*s);
+        }
+        if let Some(st) = step.stride {
+            x.strides.push(st);
+        }
+        if let Some(f) = step.fault {
+            x.faults.push((seq, f));
+        }
+        seq += 1;
+    })
+    .map_err(|e| e.to_string())?;
+    Ok((trial.log, x))
 }
 
 /// Simulate participant `index` of the study. `on_trial` is told after each trial (for progress).

@@ -6,7 +6,7 @@ use crate::error::SimError;
 use crate::participant::SimulatedParticipant;
 use crate::shared::Shared;
 use gaitcue_core::protocol::{baseline_hz, Protocol};
-use gaitcue_core::{run_trial, Controller, ControllerConfig, TrialLog, TrialPlan};
+use gaitcue_core::{run_trial, Controller, ControllerConfig, Sample, Step, TrialLog, TrialPlan};
 use std::cell::RefCell;
 use std::collections::VecDeque;
 
@@ -33,6 +33,17 @@ pub fn simulate_trial(
     config: ControllerConfig,
     plan: TrialPlan,
 ) -> Result<SimulatedTrial, SimError> {
+    simulate_trial_observed(person, config, plan, |_, _| {})
+}
+
+/// [`simulate_trial`], also handing every sample and step to `observe` (to store raw samples, strides,
+/// faults).
+pub fn simulate_trial_observed(
+    person: &RefCell<SimulatedParticipant>,
+    config: ControllerConfig,
+    plan: TrialPlan,
+    mut observe: impl FnMut(&Sample, &Step),
+) -> Result<SimulatedTrial, SimError> {
     let mut controller = Controller::new(config)?;
     // Completed strides (end time, duration): enough for any 4-stride window.
     let mut recent: VecDeque<(f64, f64)> = VecDeque::with_capacity(32);
@@ -45,6 +56,7 @@ pub fn simulate_trial(
         &mut Shared::new(person),
         plan,
         |sample, step| {
+            observe(sample, step);
             let p = person.borrow();
             if p.strides() != strides_seen {
                 if recent.len() == recent.capacity() {
