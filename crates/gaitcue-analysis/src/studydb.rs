@@ -14,7 +14,7 @@ use crate::insilico::{SimulatedRun, SimulatedTrial};
 use crate::record::{Tlx, TrialKind, TrialRecord, WindowRecord};
 use gaitcue_core::beats::CueTrain;
 use gaitcue_core::{AdaptivePhase, ModelReport, TrialPlan};
-use gaitcue_io::audio::{BeatRecord, BeatStatus};
+use gaitcue_io::audio::BeatRecord;
 use gaitcue_io::db::{iso_utc, sample_fault_text, Participant, Rows, SessionKind, StudyDb};
 use rusqlite::{params, OptionalExtension};
 
@@ -188,31 +188,13 @@ fn store_trains(
     end_t_s: f64,
 ) -> Result<(), String> {
     let mut wi = windows.iter().filter(|w| w.decision.is_cue());
-    for (i, tr) in trains.iter().enumerate() {
-        let window = wi.next().map(|w| w.window.index);
-        rows.train(tr, window).map_err(sql("trains"))?;
-        let stop = trains
-            .get(i + 1)
-            .map(|n| n.cancels_from_t_s)
-            .unwrap_or(f64::INFINITY)
-            .min(end_t_s);
-        for b in 0..tr.n_beats {
-            let t = tr.beat_t_s(b);
-            let played = t < stop;
-            let record = BeatRecord {
-                train: tr.train,
-                beat: b,
-                scheduled_t_s: t,
-                frame: None,
-                rendered_t_s: played.then_some(t),
-                status: if played {
-                    BeatStatus::Played
-                } else {
-                    BeatStatus::Cancelled
-                },
-            };
-            rows.beat(&record).map_err(sql("beats"))?;
-        }
+    for tr in trains {
+        rows.train(tr, wi.next().map(|w| w.window.index))
+            .map_err(sql("trains"))?;
+    }
+    for f in gaitcue_core::beat_fates(trains, end_t_s) {
+        rows.beat(&BeatRecord::from_fate(&f))
+            .map_err(sql("beats"))?;
     }
     Ok(())
 }

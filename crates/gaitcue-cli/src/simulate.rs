@@ -2,12 +2,15 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
+use gaitcue_core::beat_fates;
 use gaitcue_core::beats::cue_on_time_s;
-use gaitcue_core::protocol::{Direction, Protocol};
+use gaitcue_core::protocol::{baseline_hz, Direction, Protocol};
 use gaitcue_core::{
     CadenceMode, ControllerConfig, CueDecision, EstimatorConfig, StrategyKind, TrialPlan,
 };
-use gaitcue_sim::protocol::{control_walk, simulate_trial, SimulatedTrial};
+use gaitcue_io::audio::BeatRecord;
+use gaitcue_io::db::{SessionEnd, SessionKind, SessionMeta, StudyDb, WriterOptions};
+use gaitcue_sim::protocol::{simulate_trial, simulate_trial_observed, SimulatedTrial};
 use gaitcue_sim::{CohortDistribution, SimulatedParticipant};
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -41,6 +44,13 @@ pub struct SimulateArgs {
     /// Cues are allowed in the first this many seconds of the trial.
     #[arg(long, default_value_t = 360.0)]
     pub cue_s: f64,
+    /// Also store both sessions (windows, decisions, strides, trains, beats, faults, configuration) in
+    /// this study database, as live sessions are. Raw samples are not stored: they follow from the seed.
+    #[arg(long)]
+    pub db: Option<PathBuf>,
+    /// Participant id in the database (default `sim-seed-N`).
+    #[arg(long)]
+    pub participant: Option<String>,
 }
 
 /// Seeds derived from the run's seed, one per random element.
@@ -87,7 +97,48 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         "gaitcue simulate: control walk {:.0} s (participant seed {})…",
         args.control_s, args.seed
     );
-    let (_control, baseline) = control_walk(&person, &protocol, template)?;
+    let db = match &args.db {
+        Some(p) => Some(StudyDb::open(p).with_context(|| format!("opening {}", p.display()))?),
+        None => None,
+    };
+    let participant = args
+        .participant
+        .clone()
+        .unwrap_or_else(|| format!("sim-seed-{}", args.seed));
+    let session_meta = |kind: SessionKind, cfg: &ControllerConfig, plan: TrialPlan| SessionMeta {
+        participant_id: Some(participant.clone()),
+        condition: (kind == SessionKind::Trial)
+            .then(|| format!("{}-{}", args.strategy, args.direction.as_str())),
+        strategy: (kind == SessionKind::Trial).then(|| args.strategy.clone()),
+        direction: (kind == SessionKind::Trial).then(|| args.direction.as_str().to_string()),
+        target_hz: (kind == SessionKind::Trial).then_some(cfg.target_hz),
+        baseline_hz: (kind == SessionKind::Trial).then_some(cfg.baseline_hz),
+        seed: Some(args.seed),
+        input: Some(format!("sim:{}", args.seed)),
+        audio: Some("none".into()),
+        ..SessionMeta::new(
+            kind,
+            serde_json::json!({ "command": "simulate", "controller": cfg, "plan": plan, "participant": traits }),
+        )
+    };
+    let control_plan = TrialPlan::silent(protocol.control_s);
+    let control = stored_trial(
+        &person,
+        template,
+        control_plan,
+        db.as_ref().map(|d| {
+            (
+                d,
+                session_meta(SessionKind::Control, &template, control_plan),
+            )
+        }),
+    )?;
+    let baseline = baseline_hz(
+        &control.log.windows,
+        control.log.t0_s,
+        protocol.baseline_settle_s,
+    )
+    .context("the control walk gave no settled window, so there is no baseline")?;
     person.borrow_mut().rest(protocol.rest_s)?;
     let target = baseline * args.direction.target_factor();
     let cfg = ControllerConfig {
@@ -101,7 +152,13 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         args.strategy,
         args.trial_s
     );
-    let trial = simulate_trial(&person, cfg, protocol.trial)?;
+    let trial = stored_trial(
+        &person,
+        cfg,
+        protocol.trial,
+        db.as_ref()
+            .map(|d| (d, session_meta(SessionKind::Trial, &cfg, protocol.trial))),
+    )?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     write_windows(&args.out.join("windows.csv"), &trial)?;
@@ -110,6 +167,13 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     let path = args.out.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
+    if let Some(d) = &db {
+        eprintln!(
+            "gaitcue simulate: stored participant {participant} in {} (export with `gaitcue export --db {} --session N`)",
+            d.path().display(),
+            d.path().display()
+        );
+    }
     eprintln!(
         "gaitcue simulate: {} windows, {} cues, target MAE {:.4} Hz, {:.1} % cue-on; wrote {}",
         trial.log.windows.len(),
@@ -119,6 +183,45 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// Simulate one trial; with a database, store it as a session through the live session writer.
+fn stored_trial(
+    person: &RefCell<SimulatedParticipant>,
+    cfg: ControllerConfig,
+    plan: TrialPlan,
+    db: Option<(&StudyDb, SessionMeta)>,
+) -> Result<SimulatedTrial> {
+    let Some((db, meta)) = db else {
+        return Ok(simulate_trial(person, cfg, plan)?);
+    };
+    let session = db.start_session(&meta)?;
+    let writer = db.writer(session, WriterOptions::default())?;
+    let log = writer.log();
+    let trial = simulate_trial_observed(person, cfg, plan, |_, step| log.record_events(step))?;
+    let end_t = trial.log.t0_s + plan.duration_s;
+    for f in beat_fates(&trial.log.trains, end_t) {
+        log.record_beat(&BeatRecord::from_fate(&f));
+    }
+    drop(log);
+    let stats = writer.finish(SessionEnd {
+        reason: "duration".into(),
+        t0_s: Some(trial.log.t0_s),
+        end_t_s: Some(end_t),
+        summary: serde_json::json!({
+            "samples_simulated": trial.log.samples,
+            "samples_stored": false,
+            "strides": trial.log.strides,
+            "windows": trial.log.windows.len(),
+            "trains": trial.log.trains.len(),
+        }),
+    })?;
+    anyhow::ensure!(
+        stats.dropped == 0,
+        "the database writer dropped {} records of session {session}",
+        stats.dropped
+    );
+    Ok(trial)
 }
 
 fn num(v: f64) -> String {
@@ -191,31 +294,18 @@ instant_hz,mean_hz,true_stride_hz\n",
     std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
 }
 
-/// Beats that sounded: each train's beats before the next train cancelled them and before the trial ended.
-fn sounded_beats(trial: &SimulatedTrial) -> Vec<(u32, u32, f64, f64)> {
-    let end = trial.log.t0_s + trial.plan.duration_s;
-    let trains = &trial.log.trains;
-    let mut out = vec![];
-    for (i, tr) in trains.iter().enumerate() {
-        let stop = trains
-            .get(i + 1)
-            .map(|n| n.cancels_from_t_s)
-            .unwrap_or(f64::INFINITY)
-            .min(end);
-        for b in 0..tr.n_beats {
-            let t = tr.beat_t_s(b);
-            if t < stop {
-                out.push((tr.train, b, t, tr.cue_hz));
-            }
-        }
-    }
-    out
-}
-
 fn write_beats(path: &Path, trial: &SimulatedTrial) -> Result<()> {
     let mut s = String::from("t_s,cue_hz,train,beat\n");
-    for (train, beat, t, c) in sounded_beats(trial) {
-        let _ = writeln!(s, "{:.6},{},{train},{beat}", t - trial.log.t0_s, num(c));
+    let end = trial.log.t0_s + trial.plan.duration_s;
+    for f in beat_fates(&trial.log.trains, end).filter(|f| f.sounded) {
+        let _ = writeln!(
+            s,
+            "{:.6},{},{},{}",
+            f.t_s - trial.log.t0_s,
+            num(f.cue_hz),
+            f.train,
+            f.beat
+        );
     }
     std::fs::write(path, s).with_context(|| format!("cannot write {}", path.display()))
 }

@@ -240,3 +240,58 @@ fn bad_input_names_the_file_line_and_field() {
     let e = estimate_error("t_s,gyr_x,gyr_y,gyr_z\n", "gyr_x");
     assert!(e.contains("no samples"), "{e}");
 }
+
+#[test]
+fn simulate_stores_its_sessions_in_the_study_database() {
+    let d = tmp("sim-db");
+    let db = d.join("study.sqlite");
+    let s = simulate(&d, &["--db", db.to_str().unwrap(), "--strategy", "fixed"]);
+    let conn = rusqlite::Connection::open(&db).unwrap();
+    let sessions: Vec<(String, Option<String>, i64, i64)> = conn
+        .prepare("SELECT kind, condition, n_windows, n_trains FROM sessions ORDER BY id")
+        .unwrap()
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))
+        .unwrap()
+        .map(|r| r.unwrap())
+        .collect();
+    assert_eq!(sessions.len(), 2, "{sessions:?}");
+    assert_eq!(sessions[0].0, "control");
+    assert_eq!(sessions[0].3, 0, "no trains in the control walk");
+    assert_eq!(sessions[1].1.as_deref(), Some("fixed-up"));
+    let csv_windows = std::fs::read_to_string(d.join("windows.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(sessions[1].2 as usize, csv_windows);
+    let cued: i64 = conn
+        .query_row(
+            "SELECT COUNT(*) FROM windows WHERE session_id = 2 AND decision = 'cue'",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert_eq!(cued as u64, s["n_cues"].as_u64().unwrap());
+    let played: i64 = conn
+        .query_row(
+            "SELECT COUNT(*) FROM beats WHERE session_id = 2 AND status = 'played'",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap();
+    let csv_beats = std::fs::read_to_string(d.join("beats.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(played as usize, csv_beats);
+    let (version, seed): (String, i64) = conn
+        .query_row(
+            "SELECT software_version, seed FROM sessions WHERE id = 2",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .unwrap();
+    assert_eq!(version, s["version"].as_str().unwrap());
+    assert_eq!(seed, 1);
+}

@@ -165,21 +165,54 @@ impl BeatScheduler {
     }
 }
 
-/// Time with beats playing: each train from its first beat to one interval after its last sounded beat.
-/// `trains` in order; a train's sounded beats are those before the next train's `cancels_from_t_s`,
-/// and before `end_t_s`.
-pub fn cue_on_time_s(trains: &[CueTrain], end_t_s: f64) -> f64 {
-    let mut total = 0.0;
-    for (i, tr) in trains.iter().enumerate() {
+/// One scheduled beat and whether it sounded.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeatFate {
+    pub train: u32,
+    pub beat: u32,
+    pub t_s: f64,
+    pub cue_hz: f64,
+    /// Sounded: before the next train cancelled it and before `end_t_s`.
+    pub sounded: bool,
+}
+
+/// Every beat of `trains` (in order) with whether it sounded before the next train's
+/// `cancels_from_t_s` and before `end_t_s`.
+pub fn beat_fates(trains: &[CueTrain], end_t_s: f64) -> impl Iterator<Item = BeatFate> + '_ {
+    trains.iter().enumerate().flat_map(move |(i, tr)| {
         let stop = trains
             .get(i + 1)
             .map(|n| n.cancels_from_t_s)
             .unwrap_or(f64::INFINITY)
             .min(end_t_s);
-        let sounded = (0..tr.n_beats).filter(|&b| tr.beat_t_s(b) < stop).count() as u32;
-        if sounded > 0 {
-            let span = tr.beat_t_s(sounded - 1) + tr.interval_s - tr.first_beat_t_s;
-            // Clip the span to the end of the period.
+        (0..tr.n_beats).map(move |b| {
+            let t = tr.beat_t_s(b);
+            BeatFate {
+                train: tr.train,
+                beat: b,
+                t_s: t,
+                cue_hz: tr.cue_hz,
+                sounded: t < stop,
+            }
+        })
+    })
+}
+
+/// Time with beats playing: each train from its first beat to one interval after its last sounded beat
+/// (before `end_t_s`), clipped to `end_t_s`. `trains` in order.
+pub fn cue_on_time_s(trains: &[CueTrain], end_t_s: f64) -> f64 {
+    let mut fates = beat_fates(trains, end_t_s);
+    let mut total = 0.0;
+    for tr in trains {
+        // A train's beats come in time order, so the sounded ones are its first few.
+        let last = fates
+            .by_ref()
+            .take(tr.n_beats as usize)
+            .filter(|f| f.sounded)
+            .map(|f| f.t_s)
+            .last();
+        if let Some(last) = last {
+            let span = last + tr.interval_s - tr.first_beat_t_s;
             total += span.min(end_t_s - tr.first_beat_t_s).max(0.0);
         }
     }

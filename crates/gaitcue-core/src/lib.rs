@@ -24,7 +24,7 @@ pub mod protocol;
 pub mod session;
 pub mod strategy;
 
-pub use beats::{BeatConfig, BeatScheduler, CueTrain};
+pub use beats::{beat_fates, BeatConfig, BeatFate, BeatScheduler, CueTrain};
 pub use controller::{Controller, ControllerConfig, CueDecision, NoCueReason, Step, WindowReport};
 pub use error::ConfigError;
 pub use estimator::{

@@ -151,6 +151,24 @@ pub struct BeatRecord {
     pub status: BeatStatus,
 }
 
+impl BeatRecord {
+    /// A beat of a simulated or replayed session, which sounds exactly when scheduled if it sounds.
+    pub fn from_fate(f: &gaitcue_core::BeatFate) -> Self {
+        BeatRecord {
+            train: f.train,
+            beat: f.beat,
+            scheduled_t_s: f.t_s,
+            frame: None,
+            rendered_t_s: f.sounded.then_some(f.t_s),
+            status: if f.sounded {
+                BeatStatus::Played
+            } else {
+                BeatStatus::Cancelled
+            },
+        }
+    }
+}
+
 /// Where the metronome reports beats and output faults (the study database's session writer).
 pub trait BeatLog {
     fn beat(&mut self, beat: &BeatRecord);

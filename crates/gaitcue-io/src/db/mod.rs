@@ -517,6 +517,19 @@ impl SessionLog {
             seq,
             sample: *sample,
         });
+        self.send_events(seq, step);
+    }
+
+    /// Record what a step produced without its raw sample (a simulation, whose samples follow from its
+    /// seed and configuration).
+    #[inline]
+    pub fn record_events(&self, step: &Step) {
+        let seq = self.shared.seq.fetch_add(1, Ordering::Relaxed);
+        self.send_events(seq, step);
+    }
+
+    #[inline]
+    fn send_events(&self, seq: u64, step: &Step) {
         if let Some(fault) = step.fault {
             self.shared.faults.fetch_add(1, Ordering::Relaxed);
             self.send(Msg::SampleFault { seq, fault });
