@@ -263,6 +263,25 @@ impl<T: SampleSource> SampleSource for SimSource<'_, T> {
     }
 }
 
+/// The Ctrl-C / SIGTERM flag, cleared for the caller. There is one handler per process (ctrlc allows no
+/// more), installed on first use, so every session of a study run gets a working Ctrl-C; a second
+/// Ctrl-C during a session leaves at once (the database holds everything up to the last commit).
+fn stop_flag() -> Arc<AtomicBool> {
+    static STOP: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    let flag = STOP.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let f = flag.clone();
+        let _ = ctrlc::set_handler(move || {
+            if f.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+        flag
+    });
+    flag.store(false, Ordering::SeqCst);
+    flag.clone()
+}
+
 pub fn run(a: RunArgs) -> Result<()> {
     let input_spec: InputSpec = a.input.parse()?;
     let audio_spec: AudioSpec = a.audio.parse()?;
@@ -342,7 +361,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     };
 
     // The source.
-    let stop = Arc::new(AtomicBool::new(false));
+    let stop = stop_flag();
     let opts = SourceOptions {
         conversion: input::Conversion { axis, units },
         rate_hz: a.rate,
@@ -432,15 +451,6 @@ pub fn run(a: RunArgs) -> Result<()> {
         ));
     }
 
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || {
-            if stop.swap(true, Ordering::SeqCst) {
-                // Second Ctrl-C: leave at once (the database holds everything up to the last commit).
-                std::process::exit(130);
-            }
-        });
-    }
 
     // Source events: malformed lines, silence, end.
     let end_reason: Rc<Cell<&'static str>> = Rc::new(Cell::new("duration"));
@@ -598,11 +608,7 @@ pub fn send(a: SendArgs) -> Result<()> {
         (_, input::Pace::Realtime { speed }) => Some(speed * a.speed),
         _ => Some(a.speed),
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
-    }
+    let stop = stop_flag();
     let stats = gaitcue_io::send::send_file(
         &path,
         to,
