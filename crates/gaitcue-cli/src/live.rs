@@ -451,7 +451,6 @@ pub fn run(a: RunArgs) -> Result<()> {
         ));
     }
 
-
     // Source events: malformed lines, silence, end.
     let end_reason: Rc<Cell<&'static str>> = Rc::new(Cell::new("duration"));
     if let Some(src) = &mut io_source {
