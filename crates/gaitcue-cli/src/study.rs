@@ -9,9 +9,9 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use gaitcue_analysis::insilico::{short_protocol, simulate_study, InSilicoConfig, SimulatedRun};
-use gaitcue_analysis::record::Tlx;
 use gaitcue_analysis::studydb::{load_windows, meta_get, meta_set, store_simulated_run, StudyInfo};
 use gaitcue_core::protocol::{condition_order, Condition, Protocol};
+use gaitcue_io::db::Tlx;
 use gaitcue_io::db::{Participant, StudyDb};
 use gaitcue_sim::CohortDistribution;
 use std::io::{BufRead, Write};
@@ -447,17 +447,6 @@ fn countdown(op: &Operator<impl BufRead>, secs: u64) {
     }
 }
 
-fn to_io_tlx(t: &Tlx) -> gaitcue_io::db::Tlx {
-    gaitcue_io::db::Tlx {
-        mental: t.mental,
-        physical: t.physical,
-        temporal: t.temporal,
-        performance: t.performance,
-        effort: t.effort,
-        frustration: t.frustration,
-    }
-}
-
 fn run_protocol(a: RunStudyArgs) -> Result<()> {
     let stdin = std::io::stdin();
     let mut op = Operator {
@@ -702,7 +691,7 @@ fn run_protocol_with<R: BufRead>(a: &RunStudyArgs, op: &mut Operator<R>) -> Resu
         let Some(d) = done else { continue };
         if !d.has_tlx {
             let tlx = op.tlx(&format!("trial {n}"))?;
-            db.record_tlx(d.session, &to_io_tlx(&tlx))?;
+            db.record_tlx(d.session, &tlx)?;
             op.say(format!(
                 "TLX stored (session {}, sum {:.0} of 600).",
                 d.session,

@@ -117,6 +117,49 @@ pub struct Tlx {
 }
 
 impl Tlx {
+    /// Subscale names in the order of the questionnaire.
+    pub const SUBSCALES: [&'static str; 6] = [
+        "mental",
+        "physical",
+        "temporal",
+        "performance",
+        "effort",
+        "frustration",
+    ];
+
+    /// From the six subscales in [`Self::SUBSCALES`] order; each must be within 0–100.
+    pub fn from_array(v: [f64; 6]) -> Result<Self, String> {
+        for (name, x) in Self::SUBSCALES.iter().zip(v) {
+            if !(x.is_finite() && (0.0..=100.0).contains(&x)) {
+                return Err(format!("TLX {name} must be within 0–100, got {x}"));
+            }
+        }
+        Ok(Tlx {
+            mental: v[0],
+            physical: v[1],
+            temporal: v[2],
+            performance: v[3],
+            effort: v[4],
+            frustration: v[5],
+        })
+    }
+
+    pub fn to_array(&self) -> [f64; 6] {
+        [
+            self.mental,
+            self.physical,
+            self.temporal,
+            self.performance,
+            self.effort,
+            self.frustration,
+        ]
+    }
+
+    /// The paper's score: the sum of the six raw subscales (0–600).
+    pub fn sum(&self) -> f64 {
+        self.to_array().iter().sum()
+    }
+
     /// Raw TLX: the mean of the six subscales.
     pub fn raw_score(&self) -> f64 {
         (self.mental
