@@ -49,7 +49,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub rate: Option<f64>,
     /// Cue strategy.
-    #[arg(long, default_value = "fixed", value_parser = ["fixed", "proportional", "adaptive"])]
+    #[arg(long, default_value = "fixed", value_parser = ["fixed", "proportional", "adaptive", "adaptive-plus"])]
     pub strategy: String,
     /// Target cadence (stride Hz). Or give --baseline-hz and --direction.
     #[arg(long)]
