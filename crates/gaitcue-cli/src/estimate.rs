@@ -1,11 +1,14 @@
 //! `gaitcue estimate`: the gait estimator over a recorded file.
 
-use crate::recording::{read_recording, AxisSpec, GyroUnits};
 use anyhow::{Context, Result};
 use clap::Args;
-use gaitcue_core::{CadenceMode, EstimatorConfig, GaitEstimator};
+use gaitcue_core::{CadenceMode, EstimatorConfig, GaitEstimator, SampleSource};
+use gaitcue_io::input::parse::{Axis, Conversion, Units};
+use gaitcue_io::input::{FileSource, Pace, Source, SourceEvent, SourceOptions};
+use std::cell::RefCell;
 use std::io::Write;
 use std::path::PathBuf;
+use std::rc::Rc;
 
 #[derive(Args)]
 pub struct EstimateArgs {
@@ -13,16 +16,16 @@ pub struct EstimateArgs {
     #[arg(long)]
     pub input: PathBuf,
     /// Sagittal axis: a column (`gyr_x`, `gyr_y`, `gyr_z`), negated with a leading `-`, or a
-    /// projection `proj:X,Y,Z` onto a unit vector in sensor axes.
+    /// projection `proj:X,Y,Z` onto a vector in sensor axes.
     #[arg(long, default_value = "gyr_x", allow_hyphen_values = true)]
-    pub axis: AxisSpec,
-    /// Units of the gyro columns.
+    pub axis: String,
+    /// Units of the gyro columns: deg/s or rad/s.
     #[arg(long, default_value = "deg/s")]
-    pub units: GyroUnits,
+    pub units: String,
     /// Window cadence: `instant` (the paper) or `window-mean`.
     #[arg(long, default_value = "instant")]
     pub cadence: CadenceMode,
-    /// Where to write the windows (`window,t_s,stride_hz`); stdout gets the JSON summary.
+    /// Where to write the windows (`window,t_s,stride_hz,…`); stdout gets the JSON summary.
     #[arg(long, default_value = "windows.csv")]
     pub out: PathBuf,
     /// Windows before this many seconds are left out of `mean_stride_hz` (estimator settling).
@@ -31,7 +34,27 @@ pub struct EstimateArgs {
 }
 
 pub fn run(args: EstimateArgs) -> Result<()> {
-    let rec = read_recording(&args.input, &args.axis, args.units)?;
+    let conversion = Conversion {
+        axis: args.axis.parse::<Axis>()?,
+        units: args.units.parse::<Units>()?,
+    };
+    let opts = SourceOptions {
+        conversion,
+        ..Default::default()
+    };
+    let mut src = FileSource::open(&args.input, Pace::Fast, opts)?;
+    // A malformed line is an error here (a live stream skips it): the first one stops the estimate.
+    let bad: Rc<RefCell<Option<anyhow::Error>>> = Rc::default();
+    let origin = args.input.display().to_string();
+    {
+        let bad = bad.clone();
+        src.set_event_hook(Box::new(move |e| {
+            if let SourceEvent::Malformed { line, error, .. } = e {
+                bad.borrow_mut()
+                    .get_or_insert_with(|| error.at(&origin, *line).into());
+            }
+        }));
+    }
     let cfg = EstimatorConfig {
         cadence: args.cadence,
         ..Default::default()
@@ -42,18 +65,19 @@ pub fn run(args: EstimateArgs) -> Result<()> {
             .with_context(|| format!("cannot create {}", args.out.display()))?,
     );
     writeln!(out, "window,t_s,stride_hz,instant_hz,mean_hz,quality")?;
-    let t0 = rec.samples.first().map(|s| s.t_s).unwrap_or(0.0);
-    let (mut n_strides, mut n_windows, mut faults) = (0u64, 0u64, 0u64);
+    let mut t0 = None;
+    let (mut n_samples, mut n_strides, mut n_windows, mut faults) = (0u64, 0u64, 0u64, 0u64);
     // Mean stride frequency: ω̂/2π averaged over the time the good windows after `settle_s` span.
     let (mut integral, mut span, mut sum, mut n_mean) = (0.0, 0.0, 0.0, 0u64);
-    for s in &rec.samples {
+    while let Some(s) = src.next_sample() {
+        if let Some(e) = bad.borrow_mut().take() {
+            return Err(e);
+        }
+        n_samples += 1;
+        let t0 = *t0.get_or_insert(s.t_s);
         let step = est.push(s.t_s, s.gyro_deg_s);
-        if step.stride.is_some() {
-            n_strides += 1;
-        }
-        if step.fault.is_some() {
-            faults += 1;
-        }
+        n_strides += u64::from(step.stride.is_some());
+        faults += u64::from(step.fault.is_some());
         if let Some(w) = step.window {
             n_windows += 1;
             writeln!(
@@ -74,6 +98,14 @@ pub fn run(args: EstimateArgs) -> Result<()> {
             }
         }
     }
+    if let Some(e) = bad.borrow_mut().take() {
+        return Err(e);
+    }
+    anyhow::ensure!(
+        n_samples > 0,
+        "{}: no samples after the header",
+        args.input.display()
+    );
     out.flush()?;
     let mean_hz = if span > 0.0 {
         integral / span
@@ -82,10 +114,10 @@ pub fn run(args: EstimateArgs) -> Result<()> {
     };
     let summary = serde_json::json!({
         "input": args.input.display().to_string(),
-        "axis": args.axis.to_string(),
-        "units": args.units.to_string(),
+        "axis": args.axis,
+        "units": args.units,
         "cadence": match args.cadence { CadenceMode::Instant => "instant", CadenceMode::WindowMean => "window-mean" },
-        "n_samples": rec.samples.len(),
+        "n_samples": n_samples,
         "n_strides": n_strides,
         "n_windows": n_windows,
         "n_faults": faults,

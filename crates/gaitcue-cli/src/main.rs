@@ -3,7 +3,6 @@
 mod analyze;
 mod estimate;
 mod live;
-mod recording;
 mod simulate;
 mod study;
 

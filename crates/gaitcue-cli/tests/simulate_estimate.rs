@@ -222,21 +222,31 @@ fn estimate_error(content: &str, axis: &str) -> String {
 #[test]
 fn bad_input_names_the_file_line_and_field() {
     let e = estimate_error("t_s,gyr_y,gyr_z\n0,1,2\n", "gyr_x");
-    assert!(
-        e.contains("bad.csv") && e.contains("gyr_x") && e.contains(":1"),
-        "{e}"
-    );
+    assert!(e.contains("bad.csv, line 1") && e.contains("gyr_x"), "{e}");
     let e = estimate_error("t_s,gyr_x,gyr_y,gyr_z\n0,1,2,3\n0.01,abc,2,3\n", "gyr_x");
     assert!(
-        e.contains("bad.csv:3") && e.contains("gyr_x") && e.contains("abc"),
+        e.contains("bad.csv, line 3") && e.contains("gyr_x") && e.contains("abc"),
         "{e}"
     );
     let e = estimate_error("", "gyr_x");
     assert!(e.contains("bad.csv") && e.contains("empty"), "{e}");
     let e = estimate_error("t_s,gyr_x\n0,1\n0.01\n", "gyr_x");
-    assert!(e.contains("bad.csv:3") && e.contains("gyr_x"), "{e}");
+    assert!(e.contains("bad.csv, line 3") && e.contains("gyr_x"), "{e}");
     let e = estimate_error("t_s,gyr_x,gyr_y,gyr_z\n0,1,2,3\n", "gyr_w");
     assert!(e.contains("gyr_w"), "{e}");
+    // A single-axis recording needs only the column it uses.
+    let d = tmp("one-axis");
+    let p = d.join("one.csv");
+    let text =
+        std::fs::read_to_string(data("tum_thigh_shank_foot/walk_4_left_thigh_imu_100hz.csv"))
+            .unwrap();
+    let one: String = text
+        .lines()
+        .map(|l| l.split(',').take(2).collect::<Vec<_>>().join(",") + "\n")
+        .collect();
+    std::fs::write(&p, one).unwrap();
+    let s = estimate(&p, &d.join("w.csv"), &["--axis", "gyr_x"]);
+    assert!(s["n_strides"].as_u64().unwrap() > 40);
     let e = estimate_error("t_s,gyr_x,gyr_y,gyr_z\n", "gyr_x");
     assert!(e.contains("no samples"), "{e}");
 }

@@ -69,6 +69,11 @@ impl Default for Axis {
 }
 
 impl Axis {
+    /// Which of (x, y, z) the axis reads.
+    pub fn uses(&self) -> [bool; 3] {
+        self.weights.map(|w| w != 0.0)
+    }
+
     /// Project one gyroscope reading. Axes with weight 0 are not read (a NaN there does not matter).
     #[inline]
     pub fn project(&self, g: [f64; 3]) -> f64 {
@@ -374,17 +379,25 @@ impl LineSplitter {
     }
 }
 
-/// Column positions of a recording's CSV header.
+/// Column positions of a recording's CSV header. A gyro column the axis does not use may be absent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CsvColumns {
     pub t_s: usize,
-    pub gyr: [usize; 3],
+    pub gyr: [Option<usize>; 3],
     pub n_columns: usize,
 }
 
 impl CsvColumns {
-    /// Find `t_s`, `gyr_x`, `gyr_y`, `gyr_z` in a header line.
+    /// Find `t_s`, `gyr_x`, `gyr_y`, `gyr_z` in a header line; all three gyro columns are required.
     pub fn from_header(header: &str) -> std::result::Result<Self, LineError> {
+        Self::from_header_for(header, [true; 3])
+    }
+
+    /// Find `t_s` and the gyro columns `needed` (x, y, z) in a header line; the others are read if there.
+    pub fn from_header_for(
+        header: &str,
+        needed: [bool; 3],
+    ) -> std::result::Result<Self, LineError> {
         let names: Vec<&str> = header.trim().split(',').map(|s| s.trim()).collect();
         let find = |n: &'static str| {
             names.iter().position(|c| *c == n).ok_or_else(|| {
@@ -397,42 +410,53 @@ impl CsvColumns {
                 )
             })
         };
+        let t_s = find("t_s")?;
+        let mut gyr = [None; 3];
+        for (k, name) in FIELDS_G.iter().enumerate() {
+            gyr[k] = match find(name) {
+                Ok(i) => Some(i),
+                Err(e) if needed[k] => return Err(e),
+                Err(_) => None,
+            };
+        }
         Ok(CsvColumns {
-            t_s: find("t_s")?,
-            gyr: [find("gyr_x")?, find("gyr_y")?, find("gyr_z")?],
+            t_s,
+            gyr,
             n_columns: names.len(),
         })
     }
 
-    /// Parse one data line of the recording (`Ok(None)` for a blank line).
+    /// Parse one data line of the recording (`Ok(None)` for a blank line). An absent gyro column reads 0.
     pub fn parse(&self, line: &str) -> std::result::Result<Option<RawRecord>, LineError> {
         let t = line.trim();
         if t.is_empty() {
             return Ok(None);
         }
         let mut fields = [""; 4];
-        let wanted = [self.t_s, self.gyr[0], self.gyr[1], self.gyr[2]];
+        let wanted = [Some(self.t_s), self.gyr[0], self.gyr[1], self.gyr[2]];
         let mut seen = 0usize;
         for (i, f) in t.split(',').enumerate() {
             for (k, w) in wanted.iter().enumerate() {
-                if *w == i {
+                if *w == Some(i) {
                     fields[k] = f;
                     seen |= 1 << k;
                 }
             }
         }
         for (k, name) in FIELDS_T.iter().enumerate() {
-            if seen & (1 << k) == 0 {
+            if wanted[k].is_some() && seen & (1 << k) == 0 {
                 return Err(LineError::new(name, "missing (line has too few fields)"));
+            }
+        }
+        let mut gyr = [0.0; 3];
+        for (k, g) in gyr.iter_mut().enumerate() {
+            if self.gyr[k].is_some() {
+                *g = number(FIELDS_G[k], fields[k + 1])?;
             }
         }
         Ok(Some(RawRecord {
             t_s: Some(number("t_s", fields[0])?),
-            gyr: [
-                number("gyr_x", fields[1])?,
-                number("gyr_y", fields[2])?,
-                number("gyr_z", fields[3])?,
-            ],
+            gyr,
         }))
     }
 }
@@ -518,6 +542,23 @@ mod tests {
         };
         assert_eq!(m.make(&r).t_s, 0.0);
         assert_eq!(m.make(&r).t_s, 0.02);
+    }
+
+    #[test]
+    fn a_single_axis_recording_needs_only_its_column() {
+        let c = CsvColumns::from_header_for("t_s,gyr_y", [false, true, false]).unwrap();
+        let r = c.parse("0.5,12.5").unwrap().unwrap();
+        assert_eq!(r.gyr, [0.0, 12.5, 0.0]);
+        assert_eq!(
+            CsvColumns::from_header_for("t_s,gyr_y", [true, false, false])
+                .unwrap_err()
+                .field,
+            "gyr_x"
+        );
+        assert_eq!(
+            CsvColumns::from_header("t_s,gyr_y").unwrap_err().field,
+            "gyr_x"
+        );
     }
 
     #[test]

@@ -114,10 +114,12 @@ impl DecState {
             }
         };
         match &mut self.mode {
-            Mode::Csv(cols @ None) => match CsvColumns::from_header(text) {
-                Ok(c) => *cols = Some(c),
-                Err(e) => self.header_error = Some((n, e)),
-            },
+            Mode::Csv(cols @ None) => {
+                match CsvColumns::from_header_for(text, self.maker.conversion.axis.uses()) {
+                    Ok(c) => *cols = Some(c),
+                    Err(e) => self.header_error = Some((n, e)),
+                }
+            }
             Mode::Csv(Some(c)) => match c.parse(text) {
                 Ok(None) => {}
                 Ok(Some(r)) => out(Item::Sample(self.maker.make(&r))),
