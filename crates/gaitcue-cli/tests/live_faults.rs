@@ -111,11 +111,7 @@ fn jittery_timestamps_give_the_estimators_windows_and_no_faults() {
         .arg(&db)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let conn = open_db(&db);
     assert_eq!(count(&conn, "SELECT COUNT(*) FROM faults"), 0);
     let est_csv = dir.path().join("e.csv");
@@ -126,11 +122,7 @@ fn jittery_timestamps_give_the_estimators_windows_and_no_faults() {
         .arg(&est_csv)
         .output()
         .unwrap();
-    assert!(
-        est.status.success(),
-        "{}",
-        String::from_utf8_lossy(&est.stderr)
-    );
+    assert_ok(&est);
     let offline = read_csv(&est_csv);
     let live: Vec<(i64, f64)> = conn
         .prepare("SELECT window, stride_hz FROM windows ORDER BY window")

@@ -95,11 +95,7 @@ fn sigkill_mid_session_loses_at_most_the_last_second() {
         .arg(dir.path().join("export"))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
 }
 
 #[test]

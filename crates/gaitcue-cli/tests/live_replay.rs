@@ -47,11 +47,7 @@ fn udp_realtime_replay_matches_estimate_and_beats_sit_on_their_samples() {
         ])
         .output()
         .unwrap();
-    assert!(
-        send.status.success(),
-        "{}",
-        String::from_utf8_lossy(&send.stderr)
-    );
+    assert_ok(&send);
     let took = t.elapsed().as_secs_f64();
     assert!(took > 21.0, "the replay took {took} s: not real time");
     let (code, stdout, stderr) = run.finish(Duration::from_secs(30));
@@ -75,11 +71,7 @@ fn udp_realtime_replay_matches_estimate_and_beats_sit_on_their_samples() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        ex.status.success(),
-        "{}",
-        String::from_utf8_lossy(&ex.stderr)
-    );
+    assert_ok(&ex);
     let live = read_csv(&out.join("windows.csv"));
 
     // Windows from `gaitcue estimate` on the same file.
@@ -91,11 +83,7 @@ fn udp_realtime_replay_matches_estimate_and_beats_sit_on_their_samples() {
         .arg(&est_csv)
         .output()
         .unwrap();
-    assert!(
-        est.status.success(),
-        "{}",
-        String::from_utf8_lossy(&est.stderr)
-    );
+    assert_ok(&est);
     let offline = read_csv(&est_csv);
     assert!(offline.len() >= 3, "only {} windows", offline.len());
     assert_eq!(
@@ -219,11 +207,7 @@ fn fast_file_replay_renders_every_beat_on_its_sample_in_i16_and_f32() {
             .arg(&db)
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_ok(&out);
         let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         let conn = open_db(&db);
         let n = check_wav_against_db(&wav, &conn, summary["audio_origin_t_s"].as_f64().unwrap());

@@ -35,11 +35,7 @@ fn a_simulated_participant_walks_hears_the_beats_and_is_stored() {
         .output()
         .unwrap();
     let took = t.elapsed().as_secs_f64();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     // Paced: 60 s at 25× real time takes about 2.4 s.
     assert!((2.0..10.0).contains(&took), "took {took} s");
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -189,7 +185,7 @@ fn send_without_timestamps_and_in_batches() {
         ])
         .output()
         .unwrap();
-    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    assert_ok(&s);
     assert!(String::from_utf8_lossy(&s.stderr).contains("sent 1000 samples in 101 datagrams"));
     let (code, _o, err) = run.finish(Duration::from_secs(20));
     assert_eq!(code, Some(0), "{err}");
@@ -319,11 +315,7 @@ fn lsl_through_the_bridge_when_pylsl_is_there() {
         .output()
         .unwrap();
     let _ = outlet.wait();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let conn = open_db(&db);
     assert!(count(&conn, "SELECT COUNT(*) FROM samples") > 500);
     assert!(count(&conn, "SELECT COUNT(*) FROM windows") >= 1);

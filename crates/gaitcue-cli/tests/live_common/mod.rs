@@ -35,6 +35,15 @@ pub fn excerpt(src: &Path, seconds: f64, dst: &Path) {
     std::fs::write(dst, out).unwrap();
 }
 
+/// Assert that a finished `gaitcue` run succeeded, showing its stderr if not.
+pub fn assert_ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 pub fn free_udp_port() -> u16 {
     UdpSocket::bind("127.0.0.1:0")
         .unwrap()
