@@ -178,6 +178,27 @@ fn jitter(i: usize) -> f64 {
 }
 
 /// Grouped values for a box plot panel: one box per method.
+/// UP (left) and DOWN (right) box panels on one shared value axis.
+fn draw_up_down_boxes<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    up: &[(Method, Vec<f64>)],
+    down: &[(Method, Vec<f64>)],
+    y_label: &str,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let range = padded_range(
+        up.iter().chain(down).flat_map(|g| g.1.iter().copied()),
+        true,
+    );
+    let panels = root.split_evenly((1, 2));
+    draw_box_panel(&panels[0], dir_title(Direction::Up), y_label, up, range)?;
+    draw_box_panel(&panels[1], dir_title(Direction::Down), y_label, down, range)?;
+    Ok(())
+}
+
 fn draw_box_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,
@@ -305,31 +326,12 @@ impl Figure for OutcomeBoxes<'_> {
     where
         DB::ErrorType: 'static,
     {
-        root.fill(&WHITE)?;
-        let up = self.groups(Direction::Up);
-        let down = self.groups(Direction::Down);
-        let range = padded_range(
-            up.iter()
-                .chain(down.iter())
-                .flat_map(|g| g.1.iter().copied()),
-            true,
-        );
-        let panels = root.split_evenly((1, 2));
-        draw_box_panel(
-            &panels[0],
-            dir_title(Direction::Up),
+        draw_up_down_boxes(
+            root,
+            &self.groups(Direction::Up),
+            &self.groups(Direction::Down),
             self.outcome.label(),
-            &up,
-            range,
-        )?;
-        draw_box_panel(
-            &panels[1],
-            dir_title(Direction::Down),
-            self.outcome.label(),
-            &down,
-            range,
-        )?;
-        Ok(())
+        )
     }
 }
 
@@ -374,20 +376,12 @@ impl Figure for CueDifference<'_> {
     where
         DB::ErrorType: 'static,
     {
-        root.fill(&WHITE)?;
-        let up = self.groups(Direction::Up);
-        let down = self.groups(Direction::Down);
-        let range = padded_range(
-            up.iter()
-                .chain(down.iter())
-                .flat_map(|g| g.1.iter().copied()),
-            true,
-        );
-        let panels = root.split_evenly((1, 2));
-        let label = "|cue − cadence| (Hz)";
-        draw_box_panel(&panels[0], dir_title(Direction::Up), label, &up, range)?;
-        draw_box_panel(&panels[1], dir_title(Direction::Down), label, &down, range)?;
-        Ok(())
+        draw_up_down_boxes(
+            root,
+            &self.groups(Direction::Up),
+            &self.groups(Direction::Down),
+            "|cue − cadence| (Hz)",
+        )
     }
 }
 
